@@ -55,7 +55,7 @@ function(lumaslam_add_test name)
   endif()
   # PRE_TEST discovery: the test list is read when ctest runs, so a cross build under an
   # emulator does not need to run the binary at build time.
-  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST PROPERTIES ${_props})
+  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST TEST_PREFIX "${name}." PROPERTIES ${_props})
 endfunction()
 
 # lumaslam_add_benchmark(name SOURCES ... DEPS ...): a Google Benchmark program (not a test).

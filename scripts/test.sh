@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# The whole test suite, as CI runs it (.ci/run calls exactly this):
+#   1. installs missing Debian packages (scripts/deps.sh)
+#   2. format check (clang-format) over every tracked C++ file
+#   3. dev build (warnings as errors) + every ctest test (unit, integration; hil skips with 77
+#      where the VM tooling is absent)
+#   4. clang-tidy over src/, tests/ and bench/
+#   5. ASan+UBSan build + every unit and integration test
+#   6. TSan build of the threaded tests (label tsan) + those tests
+# Options: --quick (steps 1-3 only), --no-sanitizers (skip 5-6), --no-tidy (skip 4).
+# Build trees live in build/<preset>; ccache (when installed) makes re-runs cheap.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+quick=0 sanitizers=1 tidy=1
+for a in "$@"; do
+  case "$a" in
+    --quick) quick=1 ;;
+    --no-sanitizers) sanitizers=0 ;;
+    --no-tidy) tidy=0 ;;
+    *) echo "usage: $0 [--quick] [--no-sanitizers] [--no-tidy]" >&2; exit 2 ;;
+  esac
+done
+[[ $quick -eq 1 ]] && { sanitizers=0; tidy=0; }
+
+bash scripts/deps.sh
+export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}"
+export CCACHE_MAXSIZE="${CCACHE_MAXSIZE:-5G}"
+start=$(date +%s)
+step() { printf '\n=== [%4ss] %s\n' "$(( $(date +%s) - start ))" "$*"; }
+
+step "format check (clang-format)"
+bash scripts/lint.sh format
+
+step "dev build"
+cmake --preset dev >/dev/null
+cmake --build --preset dev
+step "dev tests"
+ctest --preset dev
+
+if [[ $tidy -eq 1 ]]; then
+  step "clang-tidy"
+  bash scripts/lint.sh tidy build/dev
+fi
+
+if [[ $sanitizers -eq 1 ]]; then
+  step "asan+ubsan build"
+  cmake --preset asan >/dev/null
+  cmake --build --preset asan
+  step "asan+ubsan tests"
+  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+    ctest --preset asan -LE benchmark
+  step "tsan build (threaded tests)"
+  cmake --preset tsan >/dev/null
+  mapfile -t tsan_targets < <(cmake --build build/tsan --target help | sed -n 's/^\(pipeline_[a-z0-9_]*_test\):.*/\1/p')
+  cmake --build --preset tsan --target "${tsan_targets[@]}"
+  step "tsan tests"
+  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 ctest --preset tsan
+fi
+step "all test stages passed"

@@ -1,0 +1,289 @@
+#include "app/config.h"
+
+#include <fstream>
+#include <initializer_list>
+#include <set>
+#include <sstream>
+#include <string_view>
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include "app/default_config.h"
+
+namespace lumaslam::app {
+namespace {
+
+// Walks one YAML mapping, remembering which keys were read so that unknown ones are rejected
+// with their line. Every accessor writes an error message and returns false on bad input; the
+// first error wins.
+class Section {
+ public:
+  Section(const YAML::Node& node, std::string file, std::string path, std::string* error)
+      : node_(node), file_(std::move(file)), path_(std::move(path)), error_(error) {
+    if (node_ && !node_.IsMap()) {
+      fail(node_, "expected a mapping of keys");
+    }
+  }
+
+  [[nodiscard]] Section child(const std::string& key) {
+    seen_.insert(key);
+    return {lookup(key), file_, qualified(key), error_};
+  }
+
+  void integer(const std::string& key, std::int64_t lo, std::int64_t hi, std::int64_t* out) {
+    const YAML::Node v = get(key);
+    if (!v) {
+      return;
+    }
+    std::int64_t x = 0;
+    if (!v.IsScalar() || !YAML::convert<std::int64_t>::decode(v, x)) {
+      fail(v, fmt::format("key '{}': expected an integer in [{}, {}], got '{}'", qualified(key), lo,
+                          hi, text(v)));
+      return;
+    }
+    if (x < lo || x > hi) {
+      fail(v, fmt::format("key '{}': expected an integer in [{}, {}], got {}", qualified(key), lo,
+                          hi, x));
+      return;
+    }
+    *out = x;
+  }
+  void integer(const std::string& key, int lo, int hi, int* out) {
+    std::int64_t x = *out;
+    integer(key, static_cast<std::int64_t>(lo), static_cast<std::int64_t>(hi), &x);
+    *out = static_cast<int>(x);
+  }
+  void real(const std::string& key, double lo, double hi, double* out) {
+    const YAML::Node v = get(key);
+    if (!v) {
+      return;
+    }
+    double x = 0;
+    if (!v.IsScalar() || !YAML::convert<double>::decode(v, x) || !(x >= lo && x <= hi)) {
+      fail(v, fmt::format("key '{}': expected a number in [{}, {}], got '{}'", qualified(key), lo,
+                          hi, text(v)));
+      return;
+    }
+    *out = x;
+  }
+  void boolean(const std::string& key, bool* out) {
+    const YAML::Node v = get(key);
+    if (!v) {
+      return;
+    }
+    bool x = false;
+    if (!v.IsScalar() || !YAML::convert<bool>::decode(v, x)) {
+      fail(v, fmt::format("key '{}': expected true or false, got '{}'", qualified(key), text(v)));
+      return;
+    }
+    *out = x;
+  }
+  template <typename E>
+  void choice(const std::string& key, std::initializer_list<std::pair<const char*, E>> options,
+              E* out) {
+    const YAML::Node v = get(key);
+    if (!v) {
+      return;
+    }
+    std::string names;
+    for (const auto& [name, value] : options) {
+      if (v.IsScalar() && v.Scalar() == name) {
+        *out = value;
+        return;
+      }
+      names += names.empty() ? fmt::format("'{}'", name) : fmt::format(", '{}'", name);
+    }
+    fail(v, fmt::format("key '{}': expected one of {}, got '{}'", qualified(key), names, text(v)));
+  }
+
+  // Call after reading every known key: any other key is an error.
+  void rejectUnknown() {
+    if (!node_ || !node_.IsMap()) {
+      return;
+    }
+    for (const auto& kv : node_) {
+      const auto key = kv.first.as<std::string>();
+      if (seen_.count(key) == 0) {
+        std::string known;
+        for (const auto& k : seen_) {
+          known += known.empty() ? k : ", " + k;
+        }
+        fail(kv.first, fmt::format("unknown key '{}' (known here: {})", qualified(key), known));
+        return;
+      }
+    }
+  }
+
+ private:
+  [[nodiscard]] YAML::Node get(const std::string& key) {
+    seen_.insert(key);
+    YAML::Node v = lookup(key);
+    if (v && v.IsNull()) {
+      fail(v, fmt::format("key '{}': has no value", qualified(key)));
+      return {};
+    }
+    return v;
+  }
+  // Const lookup: yaml-cpp's non-const operator[] inserts missing keys into the document.
+  [[nodiscard]] YAML::Node lookup(const std::string& key) const {
+    const YAML::Node& n = node_;
+    if (!n || !n.IsMap()) {
+      return YAML::Node(YAML::NodeType::Undefined);  // Node() would be a *defined* null
+    }
+    return n[key];
+  }
+  [[nodiscard]] std::string qualified(const std::string& key) const {
+    return path_.empty() ? key : path_ + "." + key;
+  }
+  static std::string text(const YAML::Node& v) {
+    if (v.IsScalar()) {
+      return v.Scalar();
+    }
+    return v.IsMap() ? "a mapping" : v.IsSequence() ? "a list" : "nothing";
+  }
+  void fail(const YAML::Node& at, const std::string& what) {
+    if (error_->empty()) {
+      *error_ = fmt::format("{}:{}: {}", file_, at.Mark().line + 1, what);
+    }
+  }
+
+  YAML::Node node_;
+  std::string file_;
+  std::string path_;
+  std::string* error_;
+  std::set<std::string> seen_;
+};
+
+void readThread(Section section, ThreadConfig* t) {
+  section.integer("cpu", -1, 1023, &t->cpu);
+  section.choice<SchedPolicy>(
+      "policy",
+      {{"other", SchedPolicy::Other}, {"fifo", SchedPolicy::Fifo}, {"rr", SchedPolicy::Rr}},
+      &t->policy);
+  section.integer("priority", 0, 49, &t->priority);
+  section.integer("stack_kib", 64, 65536, &t->stack_kib);
+  section.rejectUnknown();
+}
+
+}  // namespace
+
+const char* toString(PhotometricMode mode) {
+  switch (mode) {
+    case PhotometricMode::Auto:
+      return "auto";
+    case PhotometricMode::File:
+      return "file";
+    case PhotometricMode::Off:
+      return "off";
+    case PhotometricMode::Online:
+      return "online";
+  }
+  return "?";
+}
+
+const char* toString(SchedPolicy policy) {
+  switch (policy) {
+    case SchedPolicy::Other:
+      return "other";
+    case SchedPolicy::Fifo:
+      return "fifo";
+    case SchedPolicy::Rr:
+      return "rr";
+  }
+  return "?";
+}
+
+const char* defaultConfigText() {
+  return kDefaultConfigYaml;
+}
+
+Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& source_name,
+                              const AppConfig& base) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    return usageError(
+        fmt::format("{}:{}: not valid YAML: {}", source_name, e.mark.line + 1, e.msg));
+  }
+  AppConfig cfg = base;
+  std::string error;
+  if (root.IsNull()) {
+    return cfg;  // an empty file changes nothing
+  }
+  Section top(root, source_name, "", &error);
+  {
+    Section s = top.child("pipeline");
+    s.integer("pool_slots", 4, 4096, &cfg.pipeline.pool_slots);
+    s.integer("ring_capacity", 2, 1024, &cfg.pipeline.ring_capacity);
+    s.integer("pyramid_levels", 1, 8, &cfg.pipeline.pyramid_levels);
+    s.integer("warmup_frames", 0, 100000, &cfg.pipeline.warmup_frames);
+    s.rejectUnknown();
+  }
+  {
+    Section s = top.child("threads");
+    s.boolean("lock_memory", &cfg.threads.lock_memory);
+    readThread(s.child("source"), &cfg.threads.source);
+    readThread(s.child("photometric"), &cfg.threads.photometric);
+    readThread(s.child("tracking"), &cfg.threads.tracking);
+    s.rejectUnknown();
+  }
+  {
+    Section s = top.child("photometric");
+    s.choice<PhotometricMode>("mode",
+                              {{"auto", PhotometricMode::Auto},
+                               {"file", PhotometricMode::File},
+                               {"off", PhotometricMode::Off},
+                               {"online", PhotometricMode::Online}},
+                              &cfg.photometric_mode);
+    s.rejectUnknown();
+  }
+  {
+    Section s = top.child("player");
+    s.boolean("realtime", &cfg.player.realtime);
+    s.integer("max_frames", std::int64_t{0}, std::int64_t{1} << 40, &cfg.player.max_frames);
+    s.rejectUnknown();
+  }
+  {
+    Section s = top.child("output");
+    s.real("progress_interval_s", 0.0, 3600.0, &cfg.progress_interval_s);
+    s.rejectUnknown();
+  }
+  top.rejectUnknown();
+  if (error.empty()) {
+    const int cap = cfg.pipeline.ring_capacity;
+    if ((cap & (cap - 1)) != 0) {
+      error = fmt::format("{}: key 'pipeline.ring_capacity': expected a power of two, got {}",
+                          source_name, cap);
+    } else if (cfg.pipeline.pool_slots < 2 * cap + 4) {
+      // Every ring may be full at once, plus one slot in each stage and the producer's.
+      error = fmt::format(
+          "{}: key 'pipeline.pool_slots': expected at least 2 * ring_capacity + 4 = {}, got {}",
+          source_name, 2 * cap + 4, cfg.pipeline.pool_slots);
+    }
+  }
+  if (!error.empty()) {
+    return usageError(error);
+  }
+  return cfg;
+}
+
+Result<AppConfig> loadConfig(const std::string& path) {
+  auto base = parseConfig(defaultConfigText(), "<built-in config/default.yaml>", AppConfig{});
+  if (!base) {
+    return base;  // a broken built-in default is a bug, but report it like any config error
+  }
+  if (path.empty()) {
+    return base;
+  }
+  std::ifstream in(path);
+  if (!in) {
+    return usageError(fmt::format("{}: cannot open config file", path));
+  }
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parseConfig(ss.str(), path, *base);
+}
+
+}  // namespace lumaslam::app

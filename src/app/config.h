@@ -1,0 +1,60 @@
+#pragma once
+// Application configuration: the built-in defaults are config/default.yaml compiled into the
+// binary (so there is one source of truth for every default), and a --config file overlays
+// only the keys it names. Validation happens up front: wrong types, out-of-range values and
+// unknown keys are Usage errors naming file, line, key, value and what is expected.
+//
+// Thread-safety: plain values, reentrant.
+
+#include <cstdint>
+#include <string>
+
+#include "core/error.h"
+
+namespace lumaslam::app {
+
+enum class PhotometricMode { Auto, File, Off, Online };
+enum class SchedPolicy { Other, Fifo, Rr };
+
+const char* toString(PhotometricMode mode);
+const char* toString(SchedPolicy policy);
+
+struct ThreadConfig {
+  int cpu = -1;  // -1: any core
+  SchedPolicy policy = SchedPolicy::Other;
+  int priority = 0;
+  int stack_kib = 256;
+};
+
+struct AppConfig {
+  struct Pipeline {
+    int pool_slots = 0;
+    int ring_capacity = 0;
+    int pyramid_levels = 0;
+    int warmup_frames = 0;
+  } pipeline;
+  struct Threads {
+    bool lock_memory = false;
+    ThreadConfig source;
+    ThreadConfig photometric;
+    ThreadConfig tracking;
+  } threads;
+  PhotometricMode photometric_mode = PhotometricMode::Auto;
+  struct Player {
+    bool realtime = false;
+    std::int64_t max_frames = 0;
+  } player;
+  double progress_interval_s = 1.0;
+};
+
+// The text of config/default.yaml as compiled into the binary.
+const char* defaultConfigText();
+
+// Parses YAML text (named `source_name` in messages) over `base`.
+Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& source_name,
+                              const AppConfig& base);
+
+// Built-in defaults overlaid with the file at `path` (none when empty).
+Result<AppConfig> loadConfig(const std::string& path);
+
+}  // namespace lumaslam::app

@@ -1,0 +1,1 @@
+lumaslam_add_test(app_config_test SOURCES config_test.cpp DEPS lumaslam_app LABELS unit)

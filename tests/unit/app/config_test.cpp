@@ -1,0 +1,103 @@
+#include "app/config.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+namespace lumaslam::app {
+namespace {
+
+using ::testing::HasSubstr;
+
+AppConfig defaults() {
+  auto cfg = parseConfig(defaultConfigText(), "default.yaml", AppConfig{});
+  EXPECT_TRUE(cfg.has_value()) << cfg.error().message;
+  return *cfg;
+}
+
+std::string errorOf(const std::string& yaml) {
+  auto cfg = parseConfig(yaml, "user.yaml", defaults());
+  EXPECT_FALSE(cfg.has_value()) << "accepted:\n" << yaml;
+  return cfg ? std::string() : cfg.error().message;
+}
+
+TEST(Config, BuiltInDefaultsParseAndAreSane) {
+  const AppConfig cfg = defaults();
+  EXPECT_EQ(cfg.pipeline.pool_slots, 24);
+  EXPECT_EQ(cfg.pipeline.ring_capacity, 8);
+  EXPECT_GE(cfg.pipeline.pyramid_levels, 1);
+  EXPECT_EQ(cfg.photometric_mode, PhotometricMode::Auto);
+  EXPECT_EQ(cfg.threads.tracking.policy, SchedPolicy::Fifo);
+  EXPECT_LT(cfg.threads.tracking.priority, 50);
+}
+
+TEST(Config, OverlayChangesOnlyNamedKeys) {
+  auto cfg = parseConfig("pipeline:\n  pool_slots: 32\n", "user.yaml", defaults());
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_EQ(cfg->pipeline.pool_slots, 32);
+  EXPECT_EQ(cfg->pipeline.ring_capacity, defaults().pipeline.ring_capacity);
+}
+
+TEST(Config, EmptyFileKeepsDefaults) {
+  auto cfg = parseConfig("", "user.yaml", defaults());
+  ASSERT_TRUE(cfg);
+  EXPECT_EQ(cfg->pipeline.pool_slots, defaults().pipeline.pool_slots);
+}
+
+TEST(Config, UnknownKeyNamesFileLineAndKey) {
+  const std::string e = errorOf("pipeline:\n  pool_slots: 16\n  pool_slotz: 3\n");
+  EXPECT_THAT(e, HasSubstr("user.yaml:3"));
+  EXPECT_THAT(e, HasSubstr("unknown key 'pipeline.pool_slotz'"));
+}
+
+TEST(Config, UnknownTopLevelSection) {
+  EXPECT_THAT(errorOf("trackin:\n  x: 1\n"), HasSubstr("unknown key 'trackin'"));
+}
+
+TEST(Config, WrongTypeNamesValueAndExpectation) {
+  const std::string e = errorOf("pipeline:\n  ring_capacity: eight\n");
+  EXPECT_THAT(e, HasSubstr("user.yaml:2"));
+  EXPECT_THAT(e, HasSubstr("pipeline.ring_capacity"));
+  EXPECT_THAT(e, HasSubstr("expected an integer"));
+  EXPECT_THAT(e, HasSubstr("'eight'"));
+}
+
+TEST(Config, OutOfRange) {
+  EXPECT_THAT(errorOf("threads:\n  tracking: { priority: 80 }\n"),
+              HasSubstr("threads.tracking.priority': expected an integer in [0, 49], got 80"));
+}
+
+TEST(Config, BadChoiceListsOptions) {
+  const std::string e = errorOf("photometric:\n  mode: magic\n");
+  EXPECT_THAT(e, HasSubstr("'auto', 'file', 'off', 'online'"));
+  EXPECT_THAT(e, HasSubstr("'magic'"));
+}
+
+TEST(Config, RingCapacityMustBePowerOfTwo) {
+  EXPECT_THAT(errorOf("pipeline:\n  ring_capacity: 6\n  pool_slots: 64\n"),
+              HasSubstr("power of two"));
+}
+
+TEST(Config, PoolMustHoldFullRings) {
+  EXPECT_THAT(errorOf("pipeline:\n  ring_capacity: 64\n  pool_slots: 16\n"),
+              HasSubstr("at least 2 * ring_capacity + 4"));
+}
+
+TEST(Config, MalformedYamlNamesLine) {
+  const std::string e = errorOf("pipeline:\n  pool_slots: [1, 2\n");
+  EXPECT_THAT(e, HasSubstr("not valid YAML"));
+  EXPECT_THAT(e, HasSubstr("user.yaml:"));
+}
+
+TEST(Config, SectionThatIsNotAMapping) {
+  EXPECT_THAT(errorOf("pipeline: 5\n"), HasSubstr("expected a mapping"));
+}
+
+TEST(Config, MissingFileIsUsageError) {
+  auto cfg = loadConfig("/nonexistent/lumaslam.yaml");
+  ASSERT_FALSE(cfg);
+  EXPECT_EQ(cfg.error().kind, ErrorKind::Usage);
+  EXPECT_THAT(cfg.error().message, HasSubstr("/nonexistent/lumaslam.yaml: cannot open"));
+}
+
+}  // namespace
+}  // namespace lumaslam::app
