@@ -1,11 +1,12 @@
 # Shared build settings for every lumaslam target.
 
+# (-Wnull-dereference is left out: GCC 12 at -O2 reports false positives inside libstdc++.)
 # lumaslam_options: an INTERFACE target carrying warnings, sanitizers and CPU flags. Every
 # library, executable and test links it, so the settings live in exactly one place.
 add_library(lumaslam_options INTERFACE)
 target_compile_options(lumaslam_options INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wcast-align -Woverloaded-virtual
-  -Wnull-dereference -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough)
+  -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough)
 if(LUMASLAM_WERROR)
   target_compile_options(lumaslam_options INTERFACE -Werror)
 endif()

@@ -182,18 +182,6 @@ const char* toString(PhotometricMode mode) {
   return "?";
 }
 
-const char* toString(SchedPolicy policy) {
-  switch (policy) {
-    case SchedPolicy::Other:
-      return "other";
-    case SchedPolicy::Fifo:
-      return "fifo";
-    case SchedPolicy::Rr:
-      return "rr";
-  }
-  return "?";
-}
-
 const char* defaultConfigText() {
   return kDefaultConfigYaml;
 }

@@ -10,14 +10,14 @@
 #include <string>
 
 #include "core/error.h"
+#include "pipeline/thread_table.h"
 
 namespace lumaslam::app {
 
 enum class PhotometricMode { Auto, File, Off, Online };
-enum class SchedPolicy { Other, Fifo, Rr };
+using pipeline::SchedPolicy;
 
 const char* toString(PhotometricMode mode);
-const char* toString(SchedPolicy policy);
 
 struct ThreadConfig {
   int cpu = -1;  // -1: any core

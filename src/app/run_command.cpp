@@ -1,0 +1,350 @@
+#include "app/run_command.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <sys/resource.h>
+#include <thread>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "app/config.h"
+#include "app/source_spec.h"
+#include "io/atomic_file.h"
+#include "io/dataset.h"
+#include "pipeline/alloc_counter.h"
+#include "pipeline/dataset_player.h"
+#include "pipeline/frame_pool.h"
+#include "pipeline/photometric_stage.h"
+#include "pipeline/runner.h"
+#include "pipeline/shutdown.h"
+#include "pipeline/thread_table.h"
+
+namespace lumaslam::app {
+namespace {
+
+using nlohmann::json;
+
+int fail(const Error& e) {
+  spdlog::error("{}", e.message);
+  return exitCode(e);
+}
+
+std::int64_t peakRssKib() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_maxrss;  // Linux reports KiB
+}
+
+double ms(std::int64_t ns) {
+  return static_cast<double>(ns) * 1e-6;
+}
+
+pipeline::ThreadSpec threadSpec(const std::string& name, const ThreadConfig& t) {
+  pipeline::ThreadSpec spec;
+  spec.name = name;
+  spec.cpu = t.cpu;
+  spec.policy = t.policy;
+  spec.priority = t.priority;
+  spec.stack_bytes = static_cast<std::size_t>(t.stack_kib) * 1024;
+  return spec;
+}
+
+// Decides the photometric correction from the mode and what the dataset brought along.
+Result<pipeline::PhotometricConfig> photometricConfig(PhotometricMode mode, io::Dataset& ds,
+                                                      std::string* mode_used) {
+  pipeline::PhotometricConfig pc;
+  pc.width = ds.width();
+  pc.height = ds.height();
+  const io::PhotometricFiles& files = ds.photometric();
+  const bool has_files = files.inverse_response.has_value() || files.vignette.has_value();
+  switch (mode) {
+    case PhotometricMode::Online:
+      return usageError(
+          "--photometric online: inline calibration (OSPC) is not in this build yet; use file or "
+          "off");
+    case PhotometricMode::Off:
+      *mode_used = "off";
+      return pc;
+    case PhotometricMode::File:
+      if (!has_files) {
+        return usageError(fmt::format(
+            "--photometric file: {} has neither pcalib.txt nor vignette.png", ds.path()));
+      }
+      break;
+    case PhotometricMode::Auto:
+      if (!has_files) {
+        *mode_used = "off";
+        return pc;
+      }
+      break;
+  }
+  *mode_used = "file";
+  pc.inverse_response = files.inverse_response;
+  if (files.vignette) {
+    // The stage wants 1/V; a vignette that reaches zero cannot be inverted there.
+    ImageF32 inv(files.vignette->width(), files.vignette->height());
+    for (int y = 0; y < inv.height(); ++y) {
+      for (int x = 0; x < inv.width(); ++x) {
+        const float v = (*files.vignette)(x, y);
+        if (!(v > 1e-3F)) {
+          return inputError(
+              fmt::format("{}: vignette.png is (near) zero at pixel ({}, {})", ds.path(), x, y));
+        }
+        inv(x, y) = 1.0F / v;
+      }
+    }
+    pc.inverse_vignette = std::move(inv);
+  }
+  return pc;
+}
+
+json latencyJson(std::int64_t p50, std::int64_t p99, std::int64_t max_ns = -1) {
+  json j = {{"p50", ms(p50)}, {"p99", ms(p99)}};
+  if (max_ns >= 0) {
+    j["max"] = ms(max_ns);
+  }
+  return j;
+}
+
+json statsJson(const pipeline::RunStats& s, const json& source, const std::string& photometric,
+               const pipeline::FramePool& pool, const pipeline::MemoryLockStatus& mlock,
+               std::uint64_t warmup, double wall_s) {
+  json stages = json::object();
+  json stage_allocs = json::object();
+  json latency = json::object();
+  std::uint64_t stage_allocs_total = 0;  // the per-frame path: every stage thread's whole loop
+  for (const auto& st : s.stages) {
+    stage_allocs_total += st.allocs_on_thread;
+    stages[st.name] = {{"processed", st.processed},
+                       {"consumed", st.consumed},
+                       {"errors", st.errors},
+                       {"sequence_gaps", st.sequence_gaps},
+                       {"ring_dropped", st.ring_dropped}};
+    latency[st.name] = latencyJson(st.latency_p50_ns, st.latency_p99_ns, st.latency_max_ns);
+    stage_allocs[st.name] = {{"in_process", st.allocs_in_process},
+                             {"thread_loop", st.allocs_on_thread}};
+  }
+  latency["end_to_end"] = latencyJson(s.end_to_end_p50_ns, s.end_to_end_p99_ns);
+  json threads = json::array();
+  for (const auto& t : s.threads) {
+    threads.push_back({{"name", t.requested.name},
+                       {"requested",
+                        {{"cpu", t.requested.cpu},
+                         {"policy", pipeline::toString(t.requested.policy)},
+                         {"priority", t.requested.priority},
+                         {"stack_bytes", t.requested.stack_bytes}}},
+                       {"applied",
+                        {{"cpu", t.cpu},
+                         {"policy", pipeline::toString(t.policy)},
+                         {"priority", t.priority},
+                         {"stack_bytes", t.stack_bytes}}},
+                       {"fell_back", t.fell_back},
+                       {"reason", t.reason}});
+  }
+  const double fps = wall_s > 0 ? static_cast<double>(s.frames_in) / wall_s : 0.0;
+  json j = {
+      {"lumaslam_version", LUMASLAM_VERSION},
+      {"source", source},
+      {"photometric_mode", photometric},
+      {"frames",
+       {{"in", s.frames_in},
+        {"completed", s.frames_completed},
+        {"consumed", s.frames_consumed},
+        {"dropped", s.droppedTotal()},
+        {"dropped_pool_exhausted", s.dropped_pool_exhausted},
+        {"pool_exhausted_events", s.pool_exhausted_events},
+        {"source_sequence_gaps", s.source_sequence_gaps}}},
+      // Fields of DESIGN.md §8 whose producers (tracking, mapping, loop closure, OSPC) are not
+      // in this build yet: null, not invented.
+      {"tracked", nullptr},
+      {"lost", nullptr},
+      {"relocalisations", nullptr},
+      {"loop_closures", nullptr},
+      {"keyframes", nullptr},
+      {"map_points", nullptr},
+      {"calibration_validated_frame", nullptr},
+      {"stages", stages},
+      {"latency_ms", latency},
+      {"peak_rss_kib", peakRssKib()},
+      {"heap_allocations_after_warmup",
+       {{"counting_available", s.alloc_counting},
+        {"warmup_frames", warmup},
+        {"per_frame_path", s.alloc_counting ? json(stage_allocs_total) : json(nullptr)},
+        {"stages", stage_allocs},
+        // The dataset player decodes PNG/JPEG with OpenCV, which allocates; a camera driver
+        // hands over mmap'ed buffers. Reported apart from the per-frame path for that reason.
+        {"source_thread", s.alloc_counting ? json(s.source_allocs) : json(nullptr)}}},
+      {"pool", {{"slots", pool.size()}, {"bytes", pool.bytes()}}},
+      {"memory_lock", {{"locked", mlock.locked}, {"reason", mlock.reason}}},
+      {"threads", threads},
+      {"wall_time_s", wall_s},
+      {"fps", fps},
+      {"stopped_by_signal", s.signal != 0 ? json(s.signal) : json(nullptr)},
+      {"source_error", s.source_error ? json(s.source_error->message) : json(nullptr)},
+  };
+  return j;
+}
+
+}  // namespace
+
+int runCommand(const RunOptions& options) {
+  auto cfg = loadConfig(options.config_path);
+  if (!cfg) {
+    return fail(cfg.error());
+  }
+  if (options.photometric) {
+    auto mode = parseConfig(fmt::format("photometric: {{ mode: {} }}\n", *options.photometric),
+                            "--photometric", *cfg);
+    if (!mode) {
+      return fail(mode.error());
+    }
+    cfg = std::move(mode);
+  }
+  if (options.realtime) {
+    cfg->player.realtime = true;
+  }
+  if (options.max_frames) {
+    cfg->player.max_frames = *options.max_frames;
+  }
+
+  auto spec = parseSourceSpec(options.source);
+  if (!spec) {
+    return fail(spec.error());
+  }
+  if (spec->kind != SourceSpec::Kind::Dataset) {
+    return fail(
+        Error{ErrorKind::Device,
+              fmt::format("--source {}: the {} driver is not in this build yet", options.source,
+                          spec->kind == SourceSpec::Kind::V4l2 ? "V4L2" : "libcamera")});
+  }
+  auto dataset = io::openDataset(spec->location);
+  if (!dataset) {
+    return fail(dataset.error());
+  }
+  io::Dataset& ds = **dataset;
+
+  std::error_code ec;
+  std::filesystem::create_directories(options.out_dir, ec);
+  if (ec) {
+    return fail(Error{ErrorKind::Usage, fmt::format("--out {}: cannot create directory: {}",
+                                                    options.out_dir, ec.message())});
+  }
+
+  std::string photometric_mode;
+  auto pc = photometricConfig(cfg->photometric_mode, ds, &photometric_mode);
+  if (!pc) {
+    return fail(pc.error());
+  }
+
+  // Everything the frame path uses is allocated here, before the first frame.
+  pipeline::FramePoolConfig pool_cfg;
+  pool_cfg.slots = static_cast<std::uint32_t>(cfg->pipeline.pool_slots);
+  pool_cfg.width = ds.width();
+  pool_cfg.height = ds.height();
+  pool_cfg.pyramid_levels = cfg->pipeline.pyramid_levels;
+  auto pool = pipeline::FramePool::create(pool_cfg);
+  if (!pool) {
+    return fail(pool.error());
+  }
+  pipeline::PhotometricStage photometric;
+  if (auto r = photometric.configure(std::move(*pc)); !r) {
+    return fail(r.error());
+  }
+  pipeline::PyramidStage pyramid;
+  std::array<pipeline::Stage*, 2> stages{&photometric, &pyramid};
+
+  pipeline::PlayerConfig player_cfg;
+  player_cfg.realtime = cfg->player.realtime;
+  pipeline::DatasetPlayer player(ds, player_cfg);
+
+  pipeline::RunnerConfig rc;
+  rc.ring_capacity = static_cast<std::uint32_t>(cfg->pipeline.ring_capacity);
+  // Replaying as fast as possible must not lose frames to scheduling noise; paced (real-time)
+  // playback behaves like a camera and drops the oldest frame instead of lagging.
+  rc.overflow = cfg->player.realtime ? pipeline::OverflowPolicy::DropOldest
+                                     : pipeline::OverflowPolicy::WaitForSpace;
+  rc.threads.set(threadSpec("source", cfg->threads.source));
+  rc.threads.set(threadSpec("photometric", cfg->threads.photometric));
+  rc.threads.set(threadSpec("tracking", cfg->threads.tracking));
+  rc.warmup_frames = static_cast<std::uint64_t>(cfg->pipeline.warmup_frames);
+  rc.max_frames = static_cast<std::uint64_t>(cfg->player.max_frames);
+  auto runner = pipeline::Runner::create(**pool, player, stages, rc);
+  if (!runner) {
+    return fail(runner.error());
+  }
+
+  pipeline::MemoryLockStatus mlock;
+  if (cfg->threads.lock_memory) {
+    mlock = pipeline::lockMemory();
+  } else {
+    mlock.reason = "disabled by threads.lock_memory";
+  }
+  if (auto r = pipeline::shutdown::install(); !r) {
+    return fail(r.error());
+  }
+
+  json source = {{"spec", options.source},
+                 {"format", ds.format() == io::DatasetFormat::TumMonoVo ? "tum_monovo" : "euroc"},
+                 {"path", ds.path()},
+                 {"width", ds.width()},
+                 {"height", ds.height()},
+                 {"frames_available", ds.frames().size()}};
+  spdlog::info("{}: {} frames {}x{}, photometric {}, {}", ds.path(), ds.frames().size(), ds.width(),
+               ds.height(), photometric_mode,
+               cfg->player.realtime ? "real-time pacing" : "as fast as possible");
+
+  const auto t0 = std::chrono::steady_clock::now();
+  if (auto r = (*runner)->start(); !r) {
+    pipeline::shutdown::uninstall();
+    return fail(r.error());
+  }
+  const bool progress = !options.quiet && cfg->progress_interval_s > 0;
+  bool printed_progress = false;
+  while (!(*runner)->finished()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (progress) {
+      static auto last = t0;
+      const auto now = std::chrono::steady_clock::now();
+      if (std::chrono::duration<double>(now - last).count() >= cfg->progress_interval_s) {
+        last = now;
+        printed_progress = true;
+        const auto s = (*runner)->stats();
+        const double el = std::chrono::duration<double>(now - t0).count();
+        std::fprintf(stderr, "\rframes %llu/%zu  %.1f fps  dropped %llu   ",
+                     static_cast<unsigned long long>(s.frames_in), ds.frames().size(),
+                     el > 0 ? static_cast<double>(s.frames_in) / el : 0.0,
+                     static_cast<unsigned long long>(s.droppedTotal()));
+      }
+    }
+  }
+  const pipeline::RunStats stats = (*runner)->join();
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  pipeline::shutdown::uninstall();
+  if (printed_progress) {
+    std::fputc('\n', stderr);
+  }
+
+  const json j =
+      statsJson(stats, source, photometric_mode, **pool, mlock, rc.warmup_frames, wall_s);
+  const std::string stats_path = (std::filesystem::path(options.out_dir) / "stats.json").string();
+  if (auto r = io::writeFileAtomic(stats_path, j.dump(2) + "\n"); !r) {
+    return fail(r.error());
+  }
+  spdlog::info("{} frames in {:.2f} s ({:.1f} fps), {} dropped; wrote {}", stats.frames_in, wall_s,
+               wall_s > 0 ? static_cast<double>(stats.frames_in) / wall_s : 0.0,
+               stats.droppedTotal(), stats_path);
+  if (stats.signal != 0) {
+    spdlog::info("stopped by signal {}; outputs written", stats.signal);
+  }
+  if (stats.source_error) {
+    return fail(*stats.source_error);
+  }
+  return 0;
+}
+
+}  // namespace lumaslam::app

@@ -1,0 +1,249 @@
+// `lumaslam run` end to end, as a user runs it: exit codes, messages and stats.json.
+#include <chrono>
+#include <fcntl.h>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <signal.h>
+#include <spawn.h>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+extern char** environ;  // NOLINT(readability-identifier-naming)
+
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+const std::string kEuroc = std::string(LUMASLAM_SHARED_DATA_DIR) + "/euroc_v101_static";
+
+struct Outcome {
+  int exit_code = -1;
+  std::string err;  // stderr
+};
+
+class RunCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("lumaslam_cli_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // Starts the binary with stderr redirected to a file; returns its pid.
+  pid_t spawn(const std::vector<std::string>& args) {
+    std::vector<std::string> argv_s = {LUMASLAM_BINARY};
+    argv_s.insert(argv_s.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& a : argv_s) {
+      argv.push_back(a.data());
+    }
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    const std::string err_path = (dir_ / "stderr.txt").string();
+    posix_spawn_file_actions_addopen(&fa, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+    pid_t pid = -1;
+    EXPECT_EQ(posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ), 0);
+    posix_spawn_file_actions_destroy(&fa);
+    return pid;
+  }
+  Outcome wait(pid_t pid) {
+    int status = 0;
+    EXPECT_EQ(waitpid(pid, &status, 0), pid);
+    Outcome o;
+    o.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    std::ifstream in(dir_ / "stderr.txt");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    o.err = ss.str();
+    return o;
+  }
+  Outcome run(const std::vector<std::string>& args) { return wait(spawn(args)); }
+
+  nlohmann::json stats(const fs::path& out) {
+    std::ifstream in(out / "stats.json");
+    EXPECT_TRUE(in.good()) << "no stats.json in " << out;
+    return nlohmann::json::parse(in);  // throws (test fails) on a torn or invalid file
+  }
+
+  // A small TUM monoVO folder with `n` frames of a moving gradient.
+  fs::path makeTum(int n, bool with_exposure = true) {
+    const fs::path d = dir_ / "tum";
+    fs::create_directories(d / "images");
+    std::ofstream times(d / "times.txt");
+    for (int i = 0; i < n; ++i) {
+      cv::Mat img(48, 64, CV_8UC1);
+      for (int y = 0; y < img.rows; ++y) {
+        for (int x = 0; x < img.cols; ++x) {
+          img.at<unsigned char>(y, x) = static_cast<unsigned char>((x * 3 + y * 2 + i * 5) % 256);
+        }
+      }
+      char name[32];
+      std::snprintf(name, sizeof name, "%05d.png", i);
+      cv::imwrite((d / "images" / name).string(), img);
+      times << i << ' ' << 0.05 * i;
+      if (with_exposure) {
+        times << ' ' << 10.0;
+      }
+      times << '\n';
+    }
+    std::ofstream(d / "camera.txt") << "Pinhole 50 50 32 24 0\n64 48\nnone\n64 48\n";
+    return d;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(RunCli, HelpListsRunAndExitsZero) {
+  const Outcome o = run({"--help"});
+  EXPECT_EQ(o.exit_code, 0);
+  const Outcome r = run({"run", "--help"});
+  EXPECT_EQ(r.exit_code, 0);
+}
+
+TEST_F(RunCli, NoSubcommandIsUsageError) {
+  EXPECT_EQ(run({}).exit_code, 2);
+}
+
+TEST_F(RunCli, UnknownOptionIsUsageError) {
+  EXPECT_EQ(run({"run", "--source", "dataset:/x", "--bogus"}).exit_code, 2);
+}
+
+TEST_F(RunCli, PlaysRealEurocClipAndWritesStats) {
+  if (!fs::exists(kEuroc + "/mav0/cam0/data.csv")) {
+    GTEST_SKIP() << "shared data missing: " << kEuroc;
+  }
+  const fs::path out = dir_ / "out";
+  const Outcome o = run({"run", "--source", "dataset:" + kEuroc, "--out", out.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  const auto j = stats(out);
+  EXPECT_EQ(j["source"]["frames_available"], 95);
+  EXPECT_EQ(j["source"]["width"], 752);
+  EXPECT_EQ(j["frames"]["in"], 95);
+  // Fast replay waits for space instead of dropping: every frame reaches the last stage.
+  EXPECT_EQ(j["frames"]["completed"], 95);
+  EXPECT_EQ(j["frames"]["dropped"], 0);
+  EXPECT_EQ(j["photometric_mode"], "off");
+  EXPECT_GT(j["latency_ms"]["photometric"]["p50"].get<double>(), 0.0);
+  EXPECT_GE(j["latency_ms"]["photometric"]["p99"].get<double>(),
+            j["latency_ms"]["photometric"]["p50"].get<double>());
+  EXPECT_GT(j["peak_rss_kib"].get<long>(), 0);
+  const auto& alloc = j["heap_allocations_after_warmup"];
+  if (alloc["counting_available"].get<bool>()) {
+    EXPECT_EQ(alloc["per_frame_path"], 0) << alloc.dump();
+  }
+  EXPECT_TRUE(j["tracked"].is_null());  // not produced by this build: null, not invented
+  EXPECT_FALSE(fs::exists(out / "stats.json.tmp"));
+}
+
+TEST_F(RunCli, MaxFramesStopsEarly) {
+  const fs::path tum = makeTum(20);
+  const fs::path out = dir_ / "out";
+  const Outcome o = run({"run", "--source", "dataset:" + tum.string(), "--out", out.string(),
+                         "--max-frames", "7", "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  EXPECT_EQ(stats(out)["frames"]["in"], 7);
+}
+
+TEST_F(RunCli, MissingDatasetIsInputErrorNamingPath) {
+  const Outcome o =
+      run({"run", "--source", "dataset:/no/such/folder", "--out", (dir_ / "out").string()});
+  EXPECT_EQ(o.exit_code, 3);
+  EXPECT_THAT(o.err, HasSubstr("/no/such/folder"));
+}
+
+TEST_F(RunCli, BadSourceKindIsUsageError) {
+  const Outcome o = run({"run", "--source", "ftp:/x"});
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_THAT(o.err, HasSubstr("expected dataset:PATH"));
+}
+
+TEST_F(RunCli, CameraSourceWithoutDriverIsDeviceError) {
+  const Outcome o = run({"run", "--source", "v4l2:/dev/video0"});
+  EXPECT_EQ(o.exit_code, 4);
+  EXPECT_THAT(o.err, HasSubstr("V4L2"));
+}
+
+TEST_F(RunCli, BrokenConfigIsUsageErrorNamingKeyAndLine) {
+  const fs::path cfg = dir_ / "bad.yaml";
+  std::ofstream(cfg) << "pipeline:\n  pool_slots: lots\n";
+  const Outcome o = run({"run", "--source", "dataset:" + makeTum(3).string(), "--config",
+                         cfg.string(), "--out", (dir_ / "out").string()});
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_THAT(o.err, HasSubstr("bad.yaml:2"));
+  EXPECT_THAT(o.err, HasSubstr("pipeline.pool_slots"));
+}
+
+TEST_F(RunCli, OnlinePhotometricNotYetAvailableSaysSo) {
+  const Outcome o = run({"run", "--source", "dataset:" + makeTum(3).string(), "--photometric",
+                         "online", "--out", (dir_ / "out").string()});
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_THAT(o.err, HasSubstr("online"));
+}
+
+TEST_F(RunCli, CorruptImageMidRunStopsWithInputErrorAndValidStats) {
+  const fs::path tum = makeTum(12);
+  std::ofstream(tum / "images" / "00006.png", std::ios::trunc) << "not a png";
+  const fs::path out = dir_ / "out";
+  const Outcome o =
+      run({"run", "--source", "dataset:" + tum.string(), "--out", out.string(), "-q"});
+  EXPECT_EQ(o.exit_code, 3) << o.err;
+  EXPECT_THAT(o.err, HasSubstr("00006.png"));
+  const auto j = stats(out);  // written and valid despite the failure
+  EXPECT_EQ(j["frames"]["in"], 6);
+  EXPECT_THAT(j["source_error"].get<std::string>(), HasSubstr("00006.png"));
+}
+
+TEST_F(RunCli, PhotometricFileModeUsesDatasetCalibration) {
+  const fs::path tum = makeTum(5);
+  {
+    std::ofstream pcalib(tum / "pcalib.txt");
+    for (int i = 0; i < 256; ++i) {
+      pcalib << (i * i) / 255.0 << ' ';
+    }
+  }
+  const fs::path out = dir_ / "out";
+  const Outcome o = run({"run", "--source", "dataset:" + tum.string(), "--out", out.string(),
+                         "--photometric", "file", "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  EXPECT_EQ(stats(out)["photometric_mode"], "file");
+}
+
+TEST_F(RunCli, SigtermDrainsAndWritesStats) {
+  if (!fs::exists(kEuroc + "/mav0/cam0/data.csv")) {
+    GTEST_SKIP() << "shared data missing: " << kEuroc;
+  }
+  const fs::path out = dir_ / "out";
+  // Real-time pacing: 95 frames at 20 Hz take ~4.75 s, so SIGTERM after 1.5 s lands mid-run.
+  const pid_t pid =
+      spawn({"run", "--source", "dataset:" + kEuroc, "--out", out.string(), "--realtime", "-q"});
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  ASSERT_EQ(::kill(pid, SIGTERM), 0);
+  const Outcome o = wait(pid);
+  EXPECT_EQ(o.exit_code, 0) << o.err;
+  const auto j = stats(out);
+  EXPECT_EQ(j["stopped_by_signal"], SIGTERM);
+  const auto in = j["frames"]["in"].get<int>();
+  EXPECT_GT(in, 0);
+  EXPECT_LT(in, 95);
+  // Drained: every frame that came in either completed or was counted as dropped/consumed.
+  EXPECT_EQ(in, j["frames"]["completed"].get<int>() + j["frames"]["consumed"].get<int>() +
+                    j["frames"]["dropped"].get<int>());
+}
+
+}  // namespace
