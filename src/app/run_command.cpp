@@ -304,10 +304,10 @@ int runCommand(const RunOptions& options) {
   }
   const bool progress = !options.quiet && cfg->progress_interval_s > 0;
   bool printed_progress = false;
+  auto last = t0;
   while (!(*runner)->finished()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
     if (progress) {
-      static auto last = t0;
       const auto now = std::chrono::steady_clock::now();
       if (std::chrono::duration<double>(now - last).count() >= cfg->progress_interval_s) {
         last = now;

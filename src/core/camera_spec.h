@@ -13,18 +13,18 @@
 namespace lumaslam {
 
 enum class CameraModelKind {
-  Pinhole,          // fx fy cx cy
-  RadTan,           // fx fy cx cy k1 k2 p1 p2 (OpenCV plumb-bob, k3 optional as 9th value)
-  Fov,              // fx fy cx cy omega (DSO / ATAN model)
-  KannalaBrandt,    // fx fy cx cy k1 k2 k3 k4 (equidistant)
+  Pinhole,        // fx fy cx cy
+  RadTan,         // fx fy cx cy k1 k2 p1 p2 (OpenCV plumb-bob, k3 optional as 9th value)
+  Fov,            // fx fy cx cy omega (DSO / ATAN model)
+  KannalaBrandt,  // fx fy cx cy k1 k2 k3 k4 (equidistant)
 };
 
 // DSO's second and third lines of camera.txt: what the rectified output looks like.
 enum class RectifyMode {
-  Crop,    // largest pinhole that contains only valid pixels
-  Full,    // pinhole that keeps every input pixel (with invalid borders)
-  None,    // same intrinsics as the input pinhole part (only for undistorted models)
-  Explicit // the file gives fx fy cx cy of the output pinhole
+  Crop,     // largest pinhole that contains only valid pixels
+  Full,     // pinhole that keeps every input pixel (with invalid borders)
+  None,     // same intrinsics as the input pinhole part (only for undistorted models)
+  Explicit  // the file gives fx fy cx cy of the output pinhole
 };
 
 struct CameraSpec {

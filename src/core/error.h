@@ -28,7 +28,9 @@ template <typename T>
 using Result = tl::expected<T, Error>;
 
 // Result<void> success value: `return ok();`
-inline Result<void> ok() { return {}; }
+inline Result<void> ok() {
+  return {};
+}
 
 inline tl::unexpected<Error> makeError(ErrorKind kind, std::string message) {
   return tl::unexpected<Error>(Error{kind, std::move(message)});
@@ -43,6 +45,8 @@ inline tl::unexpected<Error> deviceError(std::string message) {
   return makeError(ErrorKind::Device, std::move(message));
 }
 
-inline int exitCode(const Error& e) { return static_cast<int>(e.kind); }
+inline int exitCode(const Error& e) {
+  return static_cast<int>(e.kind);
+}
 
 }  // namespace lumaslam

@@ -107,7 +107,9 @@ class Image {
   [[nodiscard]] const T& operator()(int x, int y) const { return view()(x, y); }
 
   [[nodiscard]] ImageView<T> view() { return {storage_.get(), width_, height_, width_}; }
-  [[nodiscard]] ImageView<const T> view() const { return {storage_.get(), width_, height_, width_}; }
+  [[nodiscard]] ImageView<const T> view() const {
+    return {storage_.get(), width_, height_, width_};
+  }
 
  private:
   struct FreeDeleter {

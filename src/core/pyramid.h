@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <array>
 #include <cassert>
+#include <type_traits>
 
 #include "core/image.h"
 
@@ -75,7 +76,12 @@ class ImagePyramid {
       T* out = dst.row(y);
       for (int x = 0; x < dst.width(); ++x) {
         const int sx = 2 * x;
-        out[x] = static_cast<T>((r0[sx] + r0[sx + 1] + r1[sx] + r1[sx + 1]) * 0.25F);
+        if constexpr (std::is_integral_v<T>) {
+          // Round to nearest: truncation would darken every level by ~3/8 of a grey level.
+          out[x] = static_cast<T>((r0[sx] + r0[sx + 1] + r1[sx] + r1[sx + 1] + 2) / 4);
+        } else {
+          out[x] = static_cast<T>((r0[sx] + r0[sx + 1] + r1[sx] + r1[sx + 1]) * 0.25F);
+        }
       }
     }
   }

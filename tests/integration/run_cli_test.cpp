@@ -48,6 +48,7 @@ class RunCli : public ::testing::Test {
     std::vector<std::string> argv_s = {LUMASLAM_BINARY};
     argv_s.insert(argv_s.end(), args.begin(), args.end());
     std::vector<char*> argv;
+    argv.reserve(argv_s.size() + 1);
     for (auto& a : argv_s) {
       argv.push_back(a.data());
     }
@@ -83,7 +84,7 @@ class RunCli : public ::testing::Test {
 
   // A small TUM monoVO folder with `n` frames of a moving gradient.
   fs::path makeTum(int n, bool with_exposure = true) {
-    const fs::path d = dir_ / "tum";
+    fs::path d = dir_ / "tum";
     fs::create_directories(d / "images");
     std::ofstream times(d / "times.txt");
     for (int i = 0; i < n; ++i) {
