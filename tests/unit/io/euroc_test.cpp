@@ -29,13 +29,18 @@ distortion_coefficients: [-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05]
 
 // A small EuRoC cam0 folder with n 16x8 frames; returns the cam0 path.
 std::string makeCam(const test::TempDir& dir, int n, const std::string& yaml = kSensorYaml) {
-  const std::string cam = dir.file("mav0/cam0");
+  std::string cam = dir.file("mav0/cam0");
   std::filesystem::create_directories(cam + "/data");
   std::string csv = "#timestamp [ns],filename\n";
   for (int i = 0; i < n; ++i) {
     const std::string ts = std::to_string(1403715273262142976LL + 50'000'000LL * i);
-    csv += ts + "," + ts + ".png\n";
-    EXPECT_TRUE(cv::imwrite(cam + "/data/" + ts + ".png", cv::Mat(8, 16, CV_8U, cv::Scalar(i))));
+    csv += ts;
+    csv += ",";
+    csv += ts;
+    csv += ".png\n";
+    const std::string png =
+        cam + "/data/" + ts;  // NOLINT(performance-inefficient-string-concatenation)
+    EXPECT_TRUE(cv::imwrite(png + ".png", cv::Mat(8, 16, CV_8U, cv::Scalar(i))));
   }
   test::writeText(cam + "/data.csv", csv);
   test::writeText(cam + "/sensor.yaml", yaml);

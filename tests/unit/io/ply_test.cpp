@@ -41,7 +41,7 @@ TEST(Ply, RoundTripPlain) {
   EXPECT_EQ(raw.rfind("ply\nformat binary_little_endian 1.0\n", 0), 0U);
   EXPECT_THAT(raw, HasSubstr("element vertex 10000\nproperty float x\nproperty float y\n"
                              "property float z\nproperty uchar intensity\nend_header\n"));
-  EXPECT_EQ(raw.size(), raw.find("end_header\n") + 11 + 10000 * 13);
+  EXPECT_EQ(raw.size(), raw.find("end_header\n") + 11 + std::size_t{10000} * 13);
   auto out = readPly(dir.file("map.ply"));
   ASSERT_TRUE(out) << out.error().message;
   expectEqual(in, *out);

@@ -15,16 +15,16 @@ namespace {
 
 class FakeClock final : public Clock {
  public:
-  [[nodiscard]] std::int64_t nowNs() override { return now_; }
+  [[nodiscard]] std::int64_t nowNs() override { return now; }
   void sleepUntilNs(std::int64_t t_ns) override {
-    sleeps_.push_back(t_ns);
-    if (t_ns > now_) {
-      now_ = t_ns;
+    sleeps.push_back(t_ns);
+    if (t_ns > now) {
+      now = t_ns;
     }
   }
-  void advance(std::int64_t ns) { now_ += ns; }
-  std::int64_t now_ = 5'000'000'000;
-  std::vector<std::int64_t> sleeps_;
+  void advance(std::int64_t ns) { now += ns; }
+  std::int64_t now = 5'000'000'000;
+  std::vector<std::int64_t> sleeps;
 };
 
 std::unique_ptr<FramePool> makePool(int w, int h) {
@@ -77,15 +77,15 @@ TEST(DatasetPlayer, FirstAndCount) {
 TEST(DatasetPlayer, RealtimeReleasesFramesAtTheirTimestamps) {
   testing::FakeDataset ds(16, 12, 5);  // 33 ms apart
   FakeClock clock;
-  const std::int64_t t0 = clock.now_;
+  const std::int64_t t0 = clock.now;
   DatasetPlayer player(ds, {true, 2.0, 0, 0, &clock});
   auto pool = makePool(16, 12);
   ASSERT_TRUE(player.start().has_value());
   for (int i = 0; i < 5; ++i) {
     ASSERT_EQ(*player.next(pool->slot(0)), SourceStatus::Frame);
-    EXPECT_EQ(clock.now_, t0 + i * 33'000'000);
+    EXPECT_EQ(clock.now, t0 + i * std::int64_t{33'000'000});
   }
-  EXPECT_EQ(clock.sleeps_.size(), 4U);  // frame 0 is due at once
+  EXPECT_EQ(clock.sleeps.size(), 4U);  // frame 0 is due at once
   EXPECT_EQ(player.lateSkipped(), 0U);
 }
 

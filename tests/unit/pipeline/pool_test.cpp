@@ -30,7 +30,9 @@ TEST(FramePool, SlotsArePreallocated) {
     EXPECT_EQ(p.slot(i).image().width(), 64);
   }
   // raw u8 + levels 64x48, 32x24, 16x12 floats, per slot.
-  const std::size_t pixels = 64 * 48 + (64 * 48 + 32 * 24 + 16 * 12) * sizeof(float);
+  const std::size_t pixels =
+      std::size_t{64} * 48 +
+      (std::size_t{64} * 48 + std::size_t{32} * 24 + std::size_t{16} * 12) * sizeof(float);
   EXPECT_GE(p.bytes(), 3 * pixels);
   EXPECT_LT(p.bytes(), 3 * pixels + 3 * (sizeof(FrameSlot) + 256) + 4096);
 }

@@ -24,12 +24,12 @@ class CheckStage final : public Stage {
   [[nodiscard]] const char* name() const override { return "check"; }
   [[nodiscard]] const char* threadName() const override { return "tracking"; }
   StageResult process(FrameSlot& slot) override {
-    ++seen_;
+    ++seen;
     if (stampedSequence(slot) != slot.meta.sequence) {
-      ++mismatches_;
+      ++mismatches;
     }
     if (have_last_ && slot.meta.sequence <= last_) {
-      ++out_of_order_;
+      ++out_of_order;
     }
     have_last_ = true;
     last_ = slot.meta.sequence;
@@ -38,9 +38,9 @@ class CheckStage final : public Stage {
     }
     return every_ == 0 ? result_ : StageResult::Forward;
   }
-  std::uint64_t seen_ = 0;
-  std::uint64_t mismatches_ = 0;
-  std::uint64_t out_of_order_ = 0;
+  std::uint64_t seen = 0;
+  std::uint64_t mismatches = 0;
+  std::uint64_t out_of_order = 0;
 
  private:
   StageResult result_;
@@ -86,8 +86,8 @@ TEST(Runner, SyncRunsEveryFrameThroughEveryStage) {
   EXPECT_EQ(st->stages[0].name, "photometric");
   EXPECT_EQ(st->stages[2].processed, 50U);
   EXPECT_EQ(st->stages[2].sequence_gaps, 0U);
-  EXPECT_EQ(check.out_of_order_, 0U);
-  EXPECT_EQ(check.mismatches_, 0U);
+  EXPECT_EQ(check.out_of_order, 0U);
+  EXPECT_EQ(check.mismatches, 0U);
   EXPECT_TRUE(source.stopped());
   expectDrained(*st, **pool);
 }
@@ -109,9 +109,9 @@ TEST(Runner, ThreadedLosslessWhenWaitingForSpace) {
   EXPECT_EQ(st->frames_in, 20'000U);
   EXPECT_EQ(st->frames_completed, 20'000U);
   EXPECT_EQ(st->droppedTotal(), 0U);
-  EXPECT_EQ(second.seen_, 20'000U);
-  EXPECT_EQ(second.out_of_order_, 0U);
-  EXPECT_EQ(first.mismatches_ + second.mismatches_, 0U);
+  EXPECT_EQ(second.seen, 20'000U);
+  EXPECT_EQ(second.out_of_order, 0U);
+  EXPECT_EQ(first.mismatches + second.mismatches, 0U);
   EXPECT_EQ(st->threads.size(), 3U);
   expectDrained(*st, **pool);
 }
@@ -205,7 +205,7 @@ TEST(Runner, SigtermStopsSourceAndDrainsEverything) {
   EXPECT_EQ(st.signal, SIGTERM);
   EXPECT_TRUE(source.stopped());
   EXPECT_GT(st.droppedTotal(), 0U);  // the slow stage made the rings overflow
-  EXPECT_EQ(check.mismatches_, 0U);
+  EXPECT_EQ(check.mismatches, 0U);
   expectDrained(st, **pool);
   shutdown::reset();
   shutdown::uninstall();

@@ -29,44 +29,44 @@ class RelayStage final : public Stage {
   [[nodiscard]] const char* threadName() const override { return "photometric"; }
   StageResult process(FrameSlot& slot) override {
     if (stampedSequence(slot) != slot.meta.sequence) {
-      ++mismatches_;
+      ++mismatches;
     }
     slot.raw.data()[8] = static_cast<std::uint8_t>(slot.meta.sequence * 7U);  // "work" for next
     return StageResult::Forward;
   }
-  std::uint64_t mismatches_ = 0;
+  std::uint64_t mismatches = 0;
 };
 
 class RecordStage final : public Stage {
  public:
-  explicit RecordStage(std::uint64_t frames) : delivered_(frames, 0) {}
+  explicit RecordStage(std::uint64_t frames) : delivered(frames, 0) {}
   [[nodiscard]] const char* name() const override { return "record"; }
   [[nodiscard]] const char* threadName() const override { return "tracking"; }
   StageResult process(FrameSlot& slot) override {
     const std::uint64_t seq = slot.meta.sequence;
     if (stampedSequence(slot) != seq || slot.raw.data()[8] != static_cast<std::uint8_t>(seq * 7U)) {
-      ++mismatches_;
+      ++mismatches;
     }
-    if (seq < delivered_.size()) {
-      ++delivered_[seq];
+    if (seq < delivered.size()) {
+      ++delivered[seq];
     } else {
-      ++out_of_range_;
+      ++out_of_range;
     }
     if (any_ && seq <= last_) {
-      ++out_of_order_;
+      ++out_of_order;
     }
     if (any_ && seq > last_ + 1 && !slot.meta.has(FlagDroppedBefore)) {
-      ++missing_flag_;
+      ++missing_flag;
     }
     any_ = true;
     last_ = seq;
     return StageResult::Forward;
   }
-  std::vector<std::uint8_t> delivered_;
-  std::uint64_t mismatches_ = 0;
-  std::uint64_t out_of_range_ = 0;
-  std::uint64_t out_of_order_ = 0;
-  std::uint64_t missing_flag_ = 0;
+  std::vector<std::uint8_t> delivered;
+  std::uint64_t mismatches = 0;
+  std::uint64_t out_of_range = 0;
+  std::uint64_t out_of_order = 0;
+  std::uint64_t missing_flag = 0;
 
  private:
   std::uint64_t last_ = 0;
@@ -76,13 +76,13 @@ class RecordStage final : public Stage {
 void stress(std::uint32_t pool_slots, std::uint32_t ring_capacity, std::uint64_t frames) {
   // Both stage threads are pinned nowhere and SCHED_OTHER; their idle back-off sleeps, so the
   // source paces every other block of frames to get many deliveries as well as many drops.
-  const std::uint64_t kFrames = frames;
+  const std::uint64_t total_frames = frames;
   auto pool = FramePool::create({pool_slots, 16, 16, 1});
   ASSERT_TRUE(pool.has_value());
-  CountingSource source(16, 16, kFrames);
+  CountingSource source(16, 16, total_frames);
   source.paceAlternateBlocks(2000);
   RelayStage relay;
-  RecordStage record(kFrames);
+  RecordStage record(total_frames);
   std::array<Stage*, 2> stages{&relay, &record};
   RunnerConfig cfg;
   cfg.ring_capacity = ring_capacity;
@@ -93,35 +93,35 @@ void stress(std::uint32_t pool_slots, std::uint32_t ring_capacity, std::uint64_t
   auto st = (*runner)->run();
   ASSERT_TRUE(st.has_value());
 
-  EXPECT_EQ(st->frames_in, kFrames);
+  EXPECT_EQ(st->frames_in, total_frames);
   // How many frames get through depends on how loaded the machine is (the stage threads are
   // SCHED_OTHER and share 2 cores with builds in CI); the exactly-once accounting below holds
   // for any split, so only require that frames did flow end to end.
   EXPECT_GT(st->frames_completed, 0U);
   std::uint64_t delivered = 0;
   std::uint64_t duplicated = 0;
-  for (const std::uint8_t n : record.delivered_) {
+  for (const std::uint8_t n : record.delivered) {
     delivered += n;
     duplicated += n > 1 ? 1 : 0;
   }
   EXPECT_EQ(duplicated, 0U);
   EXPECT_EQ(delivered, st->frames_completed);
-  EXPECT_EQ(delivered + st->droppedTotal(), kFrames) << "every frame delivered or counted";
+  EXPECT_EQ(delivered + st->droppedTotal(), total_frames) << "every frame delivered or counted";
   // Gaps seen by the last stage = everything dropped before it, except drops after its last
   // frame (a trailing drop leaves no gap behind it) -- so <=, and == when the last one arrived.
   EXPECT_LE(st->stages[1].sequence_gaps, st->droppedTotal());
-  if (record.delivered_.back() == 1 && record.delivered_.front() == 1) {
+  if (record.delivered.back() == 1 && record.delivered.front() == 1) {
     EXPECT_EQ(st->stages[1].sequence_gaps, st->droppedTotal());
   }
-  EXPECT_EQ(record.out_of_order_, 0U);
-  EXPECT_EQ(record.out_of_range_, 0U);
-  EXPECT_EQ(record.missing_flag_, 0U);
-  EXPECT_EQ(relay.mismatches_ + record.mismatches_, 0U) << "a slot was reused while in flight";
+  EXPECT_EQ(record.out_of_order, 0U);
+  EXPECT_EQ(record.out_of_range, 0U);
+  EXPECT_EQ(record.missing_flag, 0U);
+  EXPECT_EQ(relay.mismatches + record.mismatches, 0U) << "a slot was reused while in flight";
   EXPECT_EQ((*pool)->freeCount(), (*pool)->size()) << "slot leaked";
   std::printf(
       "[ stress   ] frames=%llu delivered=%llu dropped ring0=%llu ring1=%llu "
       "pool-exhausted=%llu (events %llu)\n",
-      static_cast<unsigned long long>(kFrames), static_cast<unsigned long long>(delivered),
+      static_cast<unsigned long long>(total_frames), static_cast<unsigned long long>(delivered),
       static_cast<unsigned long long>(st->stages[0].ring_dropped),
       static_cast<unsigned long long>(st->stages[1].ring_dropped),
       static_cast<unsigned long long>(st->dropped_pool_exhausted),

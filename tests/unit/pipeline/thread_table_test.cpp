@@ -82,7 +82,8 @@ int firstAllowedCpu() {
 
 TEST(ThreadTable, FifoRequestFallsBackOrIsApplied) {
   ThreadOutcome o;
-  const Observed seen = runWith({"fifo-test", -1, SchedPolicy::Fifo, 10, 256 * 1024}, o);
+  const Observed seen =
+      runWith({"fifo-test", -1, SchedPolicy::Fifo, 10, std::size_t{256} * 1024}, o);
   expectOutcomeMatches(o, seen);
   if (o.policy == SchedPolicy::Fifo) {
     EXPECT_EQ(seen.priority, 10);
@@ -94,7 +95,7 @@ TEST(ThreadTable, FifoRequestFallsBackOrIsApplied) {
 
 TEST(ThreadTable, RealtimePriorityIsClampedBelow50) {
   ThreadOutcome o;
-  const Observed seen = runWith({"rr-test", -1, SchedPolicy::Rr, 90, 256 * 1024}, o);
+  const Observed seen = runWith({"rr-test", -1, SchedPolicy::Rr, 90, std::size_t{256} * 1024}, o);
   expectOutcomeMatches(o, seen);
   EXPECT_TRUE(o.fell_back);  // either clamped or not permitted
   if (o.policy == SchedPolicy::Rr) {
@@ -105,7 +106,8 @@ TEST(ThreadTable, RealtimePriorityIsClampedBelow50) {
 TEST(ThreadTable, NonexistentCpuFallsBackUnpinned) {
   for (const int cpu : {CPU_SETSIZE - 1, CPU_SETSIZE + 5}) {
     ThreadOutcome o;
-    const Observed seen = runWith({"cpu-test", cpu, SchedPolicy::Other, 0, 256 * 1024}, o);
+    const Observed seen =
+        runWith({"cpu-test", cpu, SchedPolicy::Other, 0, std::size_t{256} * 1024}, o);
     expectOutcomeMatches(o, seen);
     EXPECT_TRUE(o.fell_back);
     EXPECT_NE(o.reason.find("cpu"), std::string::npos) << o.reason;
@@ -117,7 +119,7 @@ TEST(ThreadTable, PinsToAnAllowedCpuAndNamesTheThread) {
   const int cpu = firstAllowedCpu();
   ThreadOutcome o;
   const Observed seen =
-      runWith({"a-very-long-thread-name", cpu, SchedPolicy::Other, 0, 300 * 1024}, o);
+      runWith({"a-very-long-thread-name", cpu, SchedPolicy::Other, 0, std::size_t{300} * 1024}, o);
   expectOutcomeMatches(o, seen);
   EXPECT_EQ(seen.name, "a-very-long-thr");  // 15 characters
   EXPECT_EQ(o.cpu, cpu);
@@ -148,7 +150,7 @@ TEST(ThreadTable, LockMemoryReportsItsOutcome) {
   EXPECT_FALSE(st.locked);
   EXPECT_FALSE(st.reason.empty());
 #else
-  const MemoryLockStatus st = lockMemory(64 * 1024);
+  const MemoryLockStatus st = lockMemory(std::size_t{64} * 1024);
   if (st.locked) {
     EXPECT_TRUE(st.reason.empty());
     EXPECT_EQ(munlockall(), 0);  // the test process should not stay locked
