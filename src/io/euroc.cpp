@@ -6,6 +6,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "io/dataset_base.h"
 #include "io/image_decode.h"
 #include "io/text_util.h"
 
@@ -158,24 +159,13 @@ Result<CameraSpec> readEurocSensorYaml(const std::string& path) {
 namespace {
 
 // Thread-safety: thread-bound (see Dataset).
-class EurocDataset final : public Dataset {
+class EurocDataset final : public detail::DatasetBase {
  public:
   [[nodiscard]] DatasetFormat format() const override { return DatasetFormat::EurocAsl; }
-  [[nodiscard]] const std::string& path() const override { return path_; }
-  [[nodiscard]] const std::vector<DatasetFrame>& frames() const override { return frames_; }
-  [[nodiscard]] const CameraSpec& camera() const override { return camera_; }
-  [[nodiscard]] const PhotometricFiles& photometric() const override { return photometric_; }
 
   Result<void> loadImage(std::size_t i, ImageView<std::uint8_t> dst) override {
-    if (i >= frames_.size()) {
-      return makeError(ErrorKind::Internal, path_ + ": frame " + std::to_string(i) +
-                                                " out of range (" + std::to_string(frames_.size()) +
-                                                " frames)");
-    }
-    if (dst.width() != width() || dst.height() != height() || dst.data() == nullptr) {
-      return makeError(ErrorKind::Internal, path_ + ": loadImage() needs a " +
-                                                std::to_string(width()) + "x" +
-                                                std::to_string(height()) + " buffer");
+    if (auto r = checkLoadArguments(i, dst); !r) {
+      return r;
     }
     if (auto r = decoder_.readFile(paths_[i]); !r) {
       return r;
@@ -262,10 +252,6 @@ class EurocDataset final : public Dataset {
   }
 
  private:
-  std::string path_;
-  CameraSpec camera_;
-  PhotometricFiles photometric_;  // EuRoC ships no photometric calibration
-  std::vector<DatasetFrame> frames_;
   std::vector<std::string> paths_;
   detail::GreyDecoder decoder_;
 };

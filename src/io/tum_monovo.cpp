@@ -12,6 +12,7 @@
 
 #include "io/atomic_file.h"
 #include "io/camera_file.h"
+#include "io/dataset_base.h"
 #include "io/image_decode.h"
 #include "io/photometric_files.h"
 #include "io/text_util.h"
@@ -323,24 +324,13 @@ class ZipSource final : public ImageSource {
 };
 
 // Thread-safety: thread-bound (see Dataset).
-class TumMonoVoDataset final : public Dataset {
+class TumMonoVoDataset final : public detail::DatasetBase {
  public:
   [[nodiscard]] DatasetFormat format() const override { return DatasetFormat::TumMonoVo; }
-  [[nodiscard]] const std::string& path() const override { return path_; }
-  [[nodiscard]] const std::vector<DatasetFrame>& frames() const override { return frames_; }
-  [[nodiscard]] const CameraSpec& camera() const override { return camera_; }
-  [[nodiscard]] const PhotometricFiles& photometric() const override { return photometric_; }
 
   Result<void> loadImage(std::size_t i, ImageView<std::uint8_t> dst) override {
-    if (i >= frames_.size()) {
-      return makeError(ErrorKind::Internal, path_ + ": frame " + std::to_string(i) +
-                                                " out of range (" + std::to_string(frames_.size()) +
-                                                " frames)");
-    }
-    if (dst.width() != width() || dst.height() != height() || dst.data() == nullptr) {
-      return makeError(ErrorKind::Internal, path_ + ": loadImage() needs a " +
-                                                std::to_string(width()) + "x" +
-                                                std::to_string(height()) + " buffer");
+    if (auto r = checkLoadArguments(i, dst); !r) {
+      return r;
     }
     const std::size_t index = image_of_frame_[i];
     if (auto r = source_->read(index, decoder_); !r) {
@@ -436,10 +426,6 @@ class TumMonoVoDataset final : public Dataset {
   }
 
  private:
-  std::string path_;
-  CameraSpec camera_;
-  PhotometricFiles photometric_;
-  std::vector<DatasetFrame> frames_;
   std::vector<std::size_t> image_of_frame_;
   std::unique_ptr<ImageSource> source_;
   detail::GreyDecoder decoder_;

@@ -285,7 +285,8 @@ void Runner::handleFrame(std::size_t stage, SlotIndex idx) {
   pool_.release(idx);
 }
 
-void Runner::sourceLoop() {
+// The source loop of both modes: in sync mode deliver() runs the whole chain inline.
+void Runner::produceUntilEnd() {
   std::uint64_t frames = 0;
   for (;;) {
     if (stopRequested()) {
@@ -310,10 +311,10 @@ void Runner::sourceLoop() {
     }
   }
   source_.stop();
-  if (num_stages_ == 0) {
-    finished_.store(true, std::memory_order_release);
-    return;
-  }
+}
+
+void Runner::sourceLoop() {
+  produceUntilEnd();
   stages_[0].upstream_done.store(true, std::memory_order_release);
 }
 
@@ -423,30 +424,7 @@ Result<RunStats> Runner::runSync() {
   if (Result<void> r = source_.start(); !r) {
     return tl::unexpected(r.error());
   }
-  std::uint64_t frames = 0;
-  for (;;) {
-    if (stopRequested()) {
-      break;
-    }
-    if (config_.max_frames != 0 &&
-        frames_in_.load(std::memory_order_relaxed) >= config_.max_frames) {
-      break;
-    }
-    const std::uint64_t a0 = alloc::threadCount();
-    SlotIndex idx = kInvalidSlot;
-    const Step step = produce(idx);
-    if (step == Step::End) {
-      break;
-    }
-    if (step == Step::Frame && idx != kInvalidSlot) {
-      handleFrame(0, idx);
-    }
-    const std::uint64_t allocs = alloc::threadCount() - a0;
-    if (step == Step::Frame && ++frames > config_.warmup_frames) {
-      bump(source_allocs_, allocs);
-    }
-  }
-  source_.stop();
+  produceUntilEnd();
   sync_ = false;
   RunStats st = stats();
   if (source_error_) {

@@ -142,6 +142,7 @@ class Runner {
   Step produce(SlotIndex& out);
   void deliver(std::size_t stage, SlotIndex idx);
   void handleFrame(std::size_t stage, SlotIndex idx);
+  void produceUntilEnd();
   void sourceLoop();
   void stageLoop(std::size_t stage);
 
