@@ -9,6 +9,7 @@ cd "$(dirname "$0")/.."
 min_time=0.5
 [[ "${1:-}" == "--min-time" ]] && min_time="${2:?}"
 bash scripts/deps.sh
+export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}" CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
 cmake --preset release -DLUMASLAM_BUILD_BENCHMARKS=ON >/dev/null
 cmake --build --preset release
 out=docs/BENCHMARKS.md

@@ -81,11 +81,11 @@ void checkBlobGeometry(const std::string& name, RectifyMode mode) {
         }
       }
     }
-    const double sx =
+    const float sx =
         std::hypot(map_x(cx + 1, cy) - map_x(cx, cy), map_y(cx + 1, cy) - map_y(cx, cy));
-    const double sy =
+    const float sy =
         std::hypot(map_x(cx, cy + 1) - map_x(cx, cy), map_y(cx, cy + 1) - map_y(cx, cy));
-    return std::min(sx, sy) > 0.9;
+    return std::min(sx, sy) > 0.9F;
   };
   std::vector<Eigen::Vector2d> ideal;
   const int margin = kRadius + 2;
@@ -134,7 +134,7 @@ void checkBlobGeometry(const std::string& name, RectifyMode mode) {
     double sy = 0;
     for (int y = cy - kRadius; y <= cy + kRadius; ++y) {
       for (int x = cx - kRadius; x <= cx + kRadius; ++x) {
-        const double w = out(x, y);
+        const double w = static_cast<double>(out(x, y));
         ASSERT_FALSE(std::isnan(w)) << "blob reaches an invalid pixel";
         sw += w;
         sx += w * x;
