@@ -34,7 +34,8 @@ endfunction()
 
 # lumaslam_add_test(name SOURCES ... DEPS ... [LABELS ...] [SKIP_RETURN_CODE n] [NO_GTEST_MAIN])
 # Declares one GoogleTest binary and registers its tests with ctest (gtest_discover_tests).
-# Labels: unit, integration, hil, tsan (threaded tests the TSan build runs), alloc.
+# Labels: unit, integration or hil (one per test). The directory label tsan marks the
+# threaded tests the TSan build runs (tests/unit/pipeline).
 function(lumaslam_add_test name)
   cmake_parse_arguments(ARG "NO_GTEST_MAIN" "SKIP_RETURN_CODE;TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
@@ -49,6 +50,14 @@ function(lumaslam_add_test name)
     LUMASLAM_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
+  endif()
+  # One label per test: gtest_discover_tests (CMake 3.25, PRE_TEST) splits a list-valued
+  # property, so "unit;tsan" would become label "unit" plus a bogus property. Cross-cutting
+  # labels (tsan: run by the TSan build) are set on the directory instead:
+  #   set_property(DIRECTORY APPEND PROPERTY LABELS tsan)
+  list(LENGTH ARG_LABELS _nlabels)
+  if(_nlabels GREATER 1)
+    message(FATAL_ERROR "lumaslam_add_test(${name}): give one label; set others on the directory")
   endif()
   set(_props LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT})
   if(ARG_SKIP_RETURN_CODE)
