@@ -7,7 +7,7 @@ option(LUMASLAM_WERROR "Treat compiler warnings as errors (CI turns this on)" OF
 option(LUMASLAM_BUILD_TESTS "Build the test suite" ON)
 option(LUMASLAM_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 set(LUMASLAM_SANITIZE "" CACHE STRING "Sanitizers: empty, 'address;undefined' or 'thread'")
-# CPU tuning is opt-in and portable by default: never -march=native (the binary must run on the
+# CPU tuning is opt-in and portable by default: never tuned for the build host (the binary must run on the
 # board it was cross-built for). Example: -DLUMASLAM_CPU_FLAGS=-mcpu=cortex-a72
 set(LUMASLAM_CPU_FLAGS "" CACHE STRING "Extra CPU tuning flags, e.g. -mcpu=cortex-a72")
 
