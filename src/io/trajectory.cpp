@@ -1,5 +1,6 @@
 #include "io/trajectory.h"
 
+#include <array>
 #include <cmath>
 
 #include "io/atomic_file.h"
@@ -49,6 +50,26 @@ Result<void> checkIncreasing(const Trajectory& poses, std::int64_t t_ns, int pre
   return ok();
 }
 
+// The tail the TUM and EuRoC readers share: order check, position v[0..2], quaternion given as
+// (w, x, y, z) normalised, append; remembers the line for the next order-check message.
+Result<void> appendPose(Trajectory& poses, int& prev_line, int line_number, const std::string& at,
+                        std::int64_t t_ns, const double (&v)[7], std::array<double, 4> wxyz) {
+  if (auto r = checkIncreasing(poses, t_ns, prev_line, at); !r) {
+    return r;
+  }
+  auto q = normalised(wxyz[0], wxyz[1], wxyz[2], wxyz[3], at);
+  if (!q) {
+    return tl::unexpected(q.error());
+  }
+  StampedPose p;
+  p.t_ns = t_ns;
+  p.t = Eigen::Vector3d(v[0], v[1], v[2]);
+  p.q = *q;
+  poses.push_back(p);
+  prev_line = line_number;
+  return ok();
+}
+
 // Writers refuse what readers would reject: the mistake is the caller's.
 Result<void> checkWritable(const std::string& path, const Trajectory& poses) {
   for (std::size_t i = 0; i < poses.size(); ++i) {
@@ -90,25 +111,19 @@ Result<Trajectory> parseTumTrajectory(std::string_view text, const std::string& 
       return inputError(at + ": expected 8 columns 't tx ty tz qx qy qz qw', got " +
                         std::to_string(tokens.size()));
     }
-    StampedPose p;
-    if (!detail::parseSecondsToNs(tokens[0], p.t_ns)) {
+    std::int64_t t_ns = 0;
+    if (!detail::parseSecondsToNs(tokens[0], t_ns)) {
       return inputError(at + ": timestamp " + quoteToken(tokens[0]) + " is not a number");
     }
     double v[7];
     if (auto r = parseFinite(tokens, 1, 7, v, at); !r) {
       return tl::unexpected(r.error());
     }
-    if (auto r = checkIncreasing(poses, p.t_ns, prev_line, at); !r) {
+    // v = tx ty tz qx qy qz qw
+    if (auto r = appendPose(poses, prev_line, line.number, at, t_ns, v, {v[6], v[3], v[4], v[5]});
+        !r) {
       return tl::unexpected(r.error());
     }
-    p.t = Eigen::Vector3d(v[0], v[1], v[2]);
-    auto q = normalised(v[6], v[3], v[4], v[5], at);
-    if (!q) {
-      return tl::unexpected(q.error());
-    }
-    p.q = *q;
-    poses.push_back(p);
-    prev_line = line.number;
   }
   return poses;
 }
@@ -275,8 +290,8 @@ Result<Trajectory> parseEurocTrajectory(std::string_view text, const std::string
       return inputError(at + ": expected 8 columns 'timestamp [ns], p x y z, q w x y z' (or 17 " +
                         "with velocity and biases), got " + std::to_string(fields.size()));
     }
-    StampedPose p;
-    if (!detail::parseInt64(fields[0], p.t_ns)) {
+    std::int64_t t_ns = 0;
+    if (!detail::parseInt64(fields[0], t_ns)) {
       return inputError(at + ": timestamp " + quoteToken(fields[0]) +
                         " is not an integer (nanoseconds)");
     }
@@ -284,17 +299,11 @@ Result<Trajectory> parseEurocTrajectory(std::string_view text, const std::string
     if (auto r = parseFinite(fields, 1, 7, v, at); !r) {
       return tl::unexpected(r.error());
     }
-    if (auto r = checkIncreasing(poses, p.t_ns, prev_line, at); !r) {
+    // v = px py pz qw qx qy qz (w first)
+    if (auto r = appendPose(poses, prev_line, line.number, at, t_ns, v, {v[3], v[4], v[5], v[6]});
+        !r) {
       return tl::unexpected(r.error());
     }
-    p.t = Eigen::Vector3d(v[0], v[1], v[2]);
-    auto q = normalised(v[3], v[4], v[5], v[6], at);  // w first
-    if (!q) {
-      return tl::unexpected(q.error());
-    }
-    p.q = *q;
-    poses.push_back(p);
-    prev_line = line.number;
   }
   return poses;
 }
