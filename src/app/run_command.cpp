@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <sys/resource.h>
 #include <thread>
@@ -345,6 +346,44 @@ int runCommand(const RunOptions& options) {
     return fail(*stats.source_error);
   }
   return 0;
+}
+
+Subcommand addRunCommand(CLI::App& app) {
+  // Parsed values live as long as the returned closure (main() keeps it until exit).
+  struct Parsed {
+    RunOptions opts;
+    std::string photometric;
+    std::int64_t max_frames = -1;
+  };
+  auto parsed = std::make_shared<Parsed>();
+  CLI::App* run =
+      app.add_subcommand("run", "Play a source through the pipeline and write outputs into --out");
+  run->add_option("--source", parsed->opts.source,
+                  "dataset:PATH (TUM monoVO folder or EuRoC mav0), v4l2:/dev/videoN, libcamera:ID")
+      ->required();
+  run->add_option("--config", parsed->opts.config_path,
+                  "YAML file overriding keys of config/default.yaml");
+  run->add_option("--out", parsed->opts.out_dir, "output directory (created if missing)")
+      ->capture_default_str();
+  run->add_option("--photometric", parsed->photometric,
+                  "photometric mode: auto (file if the dataset has pcalib/vignette, else off), "
+                  "file, off, online")
+      ->check(CLI::IsMember({"auto", "file", "off", "online"}));
+  run->add_flag("--realtime", parsed->opts.realtime,
+                "pace playback at the recorded frame rate and drop frames rather than lag");
+  run->add_option("--max-frames", parsed->max_frames, "stop after N frames (0: all)")
+      ->check(CLI::NonNegativeNumber);
+  run->add_flag("-q,--quiet", parsed->opts.quiet, "no progress line on the terminal");
+  return {run, [parsed] {
+            RunOptions opts = parsed->opts;
+            if (!parsed->photometric.empty()) {
+              opts.photometric = parsed->photometric;
+            }
+            if (parsed->max_frames >= 0) {
+              opts.max_frames = parsed->max_frames;
+            }
+            return runCommand(opts);
+          }};
 }
 
 }  // namespace lumaslam::app

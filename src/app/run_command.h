@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include "app/subcommand.h"
 #include "core/error.h"
 
 namespace lumaslam::app {
@@ -23,5 +24,8 @@ struct RunOptions {
 // Returns the process exit code (0 ok, 2 usage/config, 3 input, 4 device); errors are logged
 // as one line naming what and where.
 int runCommand(const RunOptions& options);
+
+// Registers `run` and its options on `app`.
+Subcommand addRunCommand(CLI::App& app);
 
 }  // namespace lumaslam::app
