@@ -43,6 +43,9 @@ pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
 add_subdirectory(src/core)
 add_subdirectory(src/io)
+add_subdirectory(src/photometric)
+add_subdirectory(src/sim)
+add_subdirectory(src/eval)
 add_subdirectory(src/pipeline)
 add_subdirectory(src/app)
 

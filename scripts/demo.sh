@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The main job on its built-in default: installs what is missing, builds the release binary and
-# runs `lumaslam run` on the default sequence, writing into out/demo/.
+# The main job on its built-in default, no camera needed: installs what is missing, builds the
+# release binary, renders the default simulated sequence (`lumaslam sim --preset autoexp`, seed 1,
+# 20 s at 640x480 with auto-exposure, exact truth beside it) and runs `lumaslam run` on it.
+# Everything goes into out/demo/ (the sequence in out/demo/sequence/).
 # Extra arguments are passed to `lumaslam run` (e.g. --realtime, --config FILE).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,11 +12,8 @@ export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}"
 export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
 cmake --preset release >/dev/null
 cmake --build --preset release --target lumaslam
-# Until `lumaslam sim` exists, the default sequence is the real EuRoC V1_01 static clip from
-# ../shared/data (the repository does not ship data).
-data=../shared/data/euroc_v101_static
-if [[ ! -d "$data/mav0" ]]; then
-  echo "demo: the default sequence $data is missing (it comes with the shared data folder beside this checkout)" >&2
-  exit 3
-fi
-exec build/release/src/app/lumaslam run --source "dataset:$data" --out out/demo "$@"
+bin=build/release/src/app/lumaslam
+seq=out/demo/sequence
+mkdir -p out/demo
+"$bin" sim --preset autoexp --seed 1 --out "$seq" --force --contact-sheet out/demo/sequence.png
+exec "$bin" run --source "dataset:$seq" --out out/demo "$@"

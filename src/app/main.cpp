@@ -7,7 +7,9 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "app/eval_command.h"
 #include "app/run_command.h"
+#include "app/sim_command.h"
 #include "app/subcommand.h"
 
 #ifndef LUMASLAM_VERSION
@@ -26,6 +28,8 @@ int main(int argc, char** argv) {
 
   const std::vector<lumaslam::app::Subcommand> commands = {
       lumaslam::app::addRunCommand(app),
+      lumaslam::app::addSimCommand(app),
+      lumaslam::app::addEvalCommand(app),
   };
 
   try {

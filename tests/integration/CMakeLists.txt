@@ -5,3 +5,19 @@ lumaslam_add_test(integration_run_cli_test
   LABELS integration TIMEOUT 600)
 target_compile_definitions(integration_run_cli_test PRIVATE LUMASLAM_BINARY="$<TARGET_FILE:lumaslam>")
 add_dependencies(integration_run_cli_test lumaslam)
+
+# `lumaslam eval` through the binary: reference figures in its JSON, plot, exit codes.
+lumaslam_add_test(integration_eval_cli_test
+  SOURCES eval_cli_test.cpp
+  DEPS lumaslam_io nlohmann_json::nlohmann_json
+  LABELS integration TIMEOUT 300)
+target_compile_definitions(integration_eval_cli_test PRIVATE LUMASLAM_BINARY="$<TARGET_FILE:lumaslam>")
+add_dependencies(integration_eval_cli_test lumaslam)
+
+# `lumaslam sim` through the binary, and `run` on what it wrote.
+lumaslam_add_test(integration_sim_cli_test
+  SOURCES sim_cli_test.cpp
+  DEPS lumaslam_io nlohmann_json::nlohmann_json
+  LABELS integration TIMEOUT 300)
+target_compile_definitions(integration_sim_cli_test PRIVATE LUMASLAM_BINARY="$<TARGET_FILE:lumaslam>")
+add_dependencies(integration_sim_cli_test lumaslam)

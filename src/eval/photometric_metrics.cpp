@@ -1,0 +1,104 @@
+#include "eval/photometric_metrics.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <fmt/format.h>
+
+namespace lumaslam::eval {
+namespace {
+
+Result<void> checkCurve(const io::InverseResponse& g, const char* which) {
+  const auto lo = static_cast<double>(g.front());
+  const auto hi = static_cast<double>(g.back());
+  if (!(hi > 0.0) || !(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi)) {
+    return inputError(fmt::format(
+        "{} inverse response: g(0) = {}, g(255) = {}; needs g(255) > 0 and g(255) > g(0)", which,
+        lo, hi));
+  }
+  return ok();
+}
+
+}  // namespace
+
+Result<ResponseErrors> responseErrors(const io::InverseResponse& est,
+                                      const io::InverseResponse& truth) {
+  if (auto r = checkCurve(est, "estimated"); !r) {
+    return tl::unexpected(r.error());
+  }
+  if (auto r = checkCurve(truth, "true"); !r) {
+    return tl::unexpected(r.error());
+  }
+  const auto e0 = static_cast<double>(est.front());
+  const auto e255 = static_cast<double>(est.back());
+  const auto t0 = static_cast<double>(truth.front());
+  const auto t255 = static_cast<double>(truth.back());
+  double sq_scale = 0.0;
+  double sq_affine = 0.0;
+  for (std::size_t k = 0; k < est.size(); ++k) {
+    const auto e = static_cast<double>(est[k]);
+    const auto t = static_cast<double>(truth[k]);
+    const double d_scale = e / e255 - t / t255;
+    const double d_affine = (e - e0) / (e255 - e0) - (t - t0) / (t255 - t0);
+    sq_scale += d_scale * d_scale;
+    sq_affine += d_affine * d_affine;
+  }
+  const auto n = static_cast<double>(est.size());
+  // The scale-normalised true curve spans (g(255) - g(0)) / g(255): 1 when g(0) = 0.
+  const double range = (t255 - t0) / t255;
+  ResponseErrors r;
+  r.rmse_pct = 100.0 * std::sqrt(sq_scale / n) / range;
+  r.rmse_affine_pct = 100.0 * std::sqrt(sq_affine / n);
+  return r;
+}
+
+Result<double> vignetteRmsePct(ImageView<const float> est, ImageView<const float> truth) {
+  if (est.empty() || truth.empty()) {
+    return inputError("vignette: empty image");
+  }
+  if (est.width() != truth.width() || est.height() != truth.height()) {
+    return inputError(fmt::format("vignette: the estimate is {}x{} but the truth is {}x{}",
+                                  est.width(), est.height(), truth.width(), truth.height()));
+  }
+  double sq = 0.0;
+  for (int y = 0; y < est.height(); ++y) {
+    for (int x = 0; x < est.width(); ++x) {
+      const double d = static_cast<double>(est(x, y)) - static_cast<double>(truth(x, y));
+      sq += d * d;
+    }
+  }
+  return 100.0 * std::sqrt(sq / static_cast<double>(est.pixelCount()));
+}
+
+Result<ExposureErrors> exposureErrors(std::span<const double> est_ms,
+                                      std::span<const double> truth_ms) {
+  if (est_ms.empty() || est_ms.size() != truth_ms.size()) {
+    return inputError(fmt::format("exposures: {} estimated and {} true values to compare",
+                                  est_ms.size(), truth_ms.size()));
+  }
+  double log_sum = 0.0;
+  for (std::size_t i = 0; i < est_ms.size(); ++i) {
+    if (!(est_ms[i] > 0.0) || !(truth_ms[i] > 0.0) || !std::isfinite(est_ms[i]) ||
+        !std::isfinite(truth_ms[i])) {
+      return inputError(fmt::format(
+          "exposures: frame {} has estimated {} ms and true {} ms; both must be positive", i,
+          est_ms[i], truth_ms[i]));
+    }
+    log_sum += std::log(truth_ms[i] / est_ms[i]);
+  }
+  const auto n = static_cast<double>(est_ms.size());
+  ExposureErrors r;
+  r.count = est_ms.size();
+  r.scale = std::exp(log_sum / n);
+  double sq = 0.0;
+  for (std::size_t i = 0; i < est_ms.size(); ++i) {
+    const double d = r.scale * est_ms[i] / truth_ms[i] - 1.0;
+    sq += d * d;
+    r.max_pct = std::max(r.max_pct, 100.0 * std::abs(d));
+  }
+  r.rmse_pct = 100.0 * std::sqrt(sq / n);
+  return r;
+}
+
+}  // namespace lumaslam::eval

@@ -1,0 +1,122 @@
+// `lumaslam sim` end to end: a sequence the rest of the system reads, exit codes, messages,
+// and an interrupted run that leaves nothing half-written.
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include <gmock/gmock.h>
+
+#include "cli_harness.h"
+#include "io/dataset.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using SimCli = lumaslam::testing::CliTest;
+
+TEST_F(SimCli, WritesASequenceThatRunPlays) {
+  const fs::path seq = dir_ / "seq";
+  const fs::path sheet = dir_ / "sheet.png";
+  const auto o =
+      run({"sim", "--preset", "autoexp", "--seed", "3", "--frames", "45", "--width", "320",
+           "--height", "240", "--out", seq.string(), "--contact-sheet", sheet.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  EXPECT_THAT(o.err, HasSubstr("fps"));
+  for (const char* f : {"times.txt", "camera.txt", "pcalib.txt", "vignette.png", "groundtruth.txt",
+                        "truth.json", "images/00044.png"}) {
+    EXPECT_TRUE(fs::exists(seq / f)) << f;
+  }
+  EXPECT_GT(fs::file_size(sheet), 1000U);
+  auto ds = lumaslam::io::openDataset(seq.string());
+  ASSERT_TRUE(ds) << ds.error().message;
+  EXPECT_EQ((*ds)->frames().size(), 45U);
+  EXPECT_EQ((*ds)->width(), 320);
+
+  const fs::path out = dir_ / "run";
+  const auto r = run({"run", "--source", "dataset:" + seq.string(), "--out", out.string(), "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(out / "stats.json");
+  const auto stats = nlohmann::json::parse(in);
+  EXPECT_EQ(stats["frames"]["in"], 45);
+
+  // eval of the truth against itself, with the truth as the calibration: every error is 0,
+  // and a 3 cm shift of every pose is an ATE of 3 cm without alignment.
+  const fs::path json = dir_ / "eval.json";
+  const fs::path calib = dir_ / "calib";  // what `run` will write into out/photometric/
+  fs::create_directories(calib);
+  fs::copy_file(seq / "pcalib.txt", calib / "pcalib.txt");
+  fs::copy_file(seq / "vignette.png", calib / "vignette.png");
+  fs::copy_file(seq / "times.txt", calib / "exposures.txt");
+  const auto e = run({"eval", "--gt", seq.string(), "--est", (seq / "groundtruth.txt").string(),
+                      "--calib", calib.string(), "--json", json.string()});
+  ASSERT_EQ(e.exit_code, 0) << e.err;
+  std::ifstream ej(json);
+  const auto ev = nlohmann::json::parse(ej);
+  EXPECT_EQ(ev["pairs"], 45);
+  EXPECT_NEAR(ev["ate"]["rmse"].get<double>(), 0.0, 1e-6);
+  EXPECT_NEAR(ev["photometric"]["response_rmse_pct"].get<double>(), 0.0, 1e-6);
+  EXPECT_NEAR(ev["photometric"]["vignette_rmse_pct"].get<double>(), 0.0, 1e-6);
+  EXPECT_NEAR(ev["photometric"]["exposure_ratio_rmse_pct"].get<double>(), 0.0, 1e-6);
+  {
+    std::ifstream gt(seq / "groundtruth.txt");
+    std::ofstream shifted(dir_ / "shifted.txt");
+    std::string line;
+    while (std::getline(gt, line)) {
+      if (line.empty() || line[0] == '#') {
+        continue;
+      }
+      std::istringstream fields(line);
+      std::string t;
+      double x = 0;
+      fields >> t >> x;
+      std::string rest;
+      std::getline(fields, rest);
+      shifted.precision(17);
+      shifted << t << ' ' << x + 0.03 << rest << '\n';
+    }
+  }
+  const auto sh = run({"eval", "--gt", seq.string(), "--est", (dir_ / "shifted.txt").string(),
+                       "--align", "none", "--json", json.string()});
+  ASSERT_EQ(sh.exit_code, 0) << sh.err;
+  std::ifstream sj(json);
+  const auto sv = nlohmann::json::parse(sj);
+  EXPECT_NEAR(sv["ate"]["rmse"].get<double>(), 0.03, 1e-6);
+}
+
+TEST_F(SimCli, BadPresetAndOccupiedFolderAreUsageErrors) {
+  const auto bad = run({"sim", "--preset", "nope", "--out", (dir_ / "x").string()});
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_THAT(bad.err, HasSubstr("nope"));
+  fs::create_directories(dir_ / "taken");
+  std::ofstream(dir_ / "taken" / "mine.txt") << "keep";
+  const auto taken = run({"sim", "--frames", "2", "--width", "64", "--height", "48", "--out",
+                          (dir_ / "taken").string()});
+  EXPECT_EQ(taken.exit_code, 2);
+  EXPECT_THAT(taken.err, HasSubstr("--force"));
+  EXPECT_TRUE(fs::exists(dir_ / "taken" / "mine.txt"));
+  const auto missing_response = run({"sim", "--frames", "2", "--response",
+                                     (dir_ / "none.txt").string(), "--out", (dir_ / "y").string()});
+  EXPECT_EQ(missing_response.exit_code, 3);
+  EXPECT_THAT(missing_response.err, HasSubstr("none.txt"));
+}
+
+TEST_F(SimCli, SigintLeavesNoPartialSequence) {
+  const fs::path seq = dir_ / "long";
+  const pid_t pid = spawn({"sim", "--preset", "loop", "--width", "160", "--height", "120", "--out",
+                           seq.string(), "-q"});
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  ::kill(pid, SIGINT);
+  const auto o = wait(pid);
+  EXPECT_NE(o.exit_code, 0);
+  EXPECT_THAT(o.err, HasSubstr("interrupted"));
+  EXPECT_FALSE(fs::exists(seq));
+  for (const auto& e : fs::directory_iterator(dir_)) {
+    EXPECT_THAT(e.path().filename().string(), ::testing::Not(HasSubstr("partial")));
+  }
+}
+
+}  // namespace

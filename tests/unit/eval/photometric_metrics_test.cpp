@@ -1,0 +1,156 @@
+#include "eval/photometric_metrics.h"
+
+#include <cmath>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+namespace lumaslam::eval {
+namespace {
+
+// A gamma-like inverse response with g(0) = 0 and g(255) = 255.
+io::InverseResponse gammaCurve() {
+  io::InverseResponse g{};
+  for (int k = 0; k < 256; ++k) {
+    g[static_cast<std::size_t>(k)] = static_cast<float>(255.0 * std::pow(k / 255.0, 2.2));
+  }
+  return g;
+}
+
+ImageF32 radialVignette(int w, int h) {
+  ImageF32 v(w, h);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const double r2 = (std::pow(x - 0.5 * (w - 1), 2) + std::pow(y - 0.5 * (h - 1), 2)) /
+                        (0.25 * (w * w + h * h));
+      v(x, y) = static_cast<float>(1.0 - 0.4 * r2);
+    }
+  }
+  return v;
+}
+
+TEST(Response, IdenticalAndScaledCurvesHaveZeroError) {
+  const io::InverseResponse g = gammaCurve();
+  auto same = responseErrors(g, g);
+  ASSERT_TRUE(same);
+  EXPECT_DOUBLE_EQ(same->rmse_pct, 0.0);
+  EXPECT_DOUBLE_EQ(same->rmse_affine_pct, 0.0);
+  io::InverseResponse scaled = g;
+  for (auto& v : scaled) {
+    v *= 3.0F;  // the unobservable scale
+  }
+  auto s = responseErrors(scaled, g);
+  ASSERT_TRUE(s);
+  EXPECT_NEAR(s->rmse_pct, 0.0, 1e-5);
+  EXPECT_NEAR(s->rmse_affine_pct, 0.0, 1e-5);
+}
+
+TEST(Response, KnownPerturbationGivesKnownRmse) {
+  // 3 (g + 0.51) on the 254 inner values, ends untouched: after the scale normalisation every
+  // inner value is off by 0.51/255 = 0.2 % and the ends by 0, so RMSE = 0.2 % * sqrt(254/256).
+  const io::InverseResponse g = gammaCurve();
+  io::InverseResponse e = g;
+  for (std::size_t k = 1; k < 255; ++k) {
+    e[k] += 0.51F;
+  }
+  for (auto& v : e) {
+    v *= 3.0F;
+  }
+  // The perturbed curve must stay increasing for it to be a valid inverse response.
+  for (std::size_t k = 1; k < 256; ++k) {
+    ASSERT_GT(e[k], e[k - 1]) << k;
+  }
+  auto r = responseErrors(e, g);
+  ASSERT_TRUE(r);
+  const double expected = 0.2 * std::sqrt(254.0 / 256.0);
+  EXPECT_NEAR(r->rmse_pct, expected, 1e-4);
+  EXPECT_NEAR(r->rmse_affine_pct, expected, 1e-4);  // g(0) = 0 on both: the same normalisation
+}
+
+TEST(Response, AffineNormalisationForgivesAnOffset) {
+  const io::InverseResponse g = gammaCurve();
+  io::InverseResponse e = g;
+  for (auto& v : e) {
+    v += 20.0F;  // a black level
+  }
+  auto r = responseErrors(e, g);
+  ASSERT_TRUE(r);
+  EXPECT_GT(r->rmse_pct, 3.0);
+  EXPECT_NEAR(r->rmse_affine_pct, 0.0, 1e-4);
+}
+
+TEST(Response, RejectsDegenerateCurves) {
+  io::InverseResponse zero{};
+  auto r = responseErrors(zero, gammaCurve());
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().kind, ErrorKind::Input);
+}
+
+TEST(Vignette, IdenticalIsZeroAndAKnownPatchGivesItsRmse) {
+  const ImageF32 truth = radialVignette(64, 48);
+  const ImageF32 same = radialVignette(64, 48);
+  auto z = vignetteRmsePct(same.view(), truth.view());
+  ASSERT_TRUE(z);
+  EXPECT_DOUBLE_EQ(*z, 0.0);
+  // 0.1 off on one quarter of the pixels: RMSE = 0.1 * sqrt(1/4) = 5 %.
+  ImageF32 est = radialVignette(64, 48);
+  for (int y = 0; y < 24; ++y) {
+    for (int x = 0; x < 32; ++x) {
+      est(x, y) -= 0.1F;
+    }
+  }
+  auto r = vignetteRmsePct(est.view(), truth.view());
+  ASSERT_TRUE(r);
+  EXPECT_NEAR(*r, 5.0, 1e-4);
+}
+
+TEST(Vignette, SizesMustMatch) {
+  const ImageF32 a = radialVignette(64, 48);
+  const ImageF32 b = radialVignette(32, 48);
+  auto r = vignetteRmsePct(a.view(), b.view());
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().kind, ErrorKind::Input);
+  EXPECT_THAT(r.error().message, ::testing::HasSubstr("64x48"));
+}
+
+TEST(Exposure, GlobalScaleIsFreeAndKnownRatiosGiveKnownRmse) {
+  const std::vector<double> truth = {5.0, 8.0, 12.0, 20.0, 3.0, 30.0};
+  std::vector<double> half;
+  half.reserve(truth.size());
+  for (const double e : truth) {
+    half.push_back(0.5 * e);
+  }
+  auto s = exposureErrors(half, truth);
+  ASSERT_TRUE(s);
+  EXPECT_NEAR(s->scale, 2.0, 1e-12);
+  EXPECT_NEAR(s->rmse_pct, 0.0, 1e-10);
+
+  // Ratios exp(+a), exp(-a) alternating around a global 0.7: the log fit recovers 1/0.7 and
+  // leaves errors e^a - 1 and e^-a - 1.
+  const double a = 0.05;
+  std::vector<double> est;
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    est.push_back(0.7 * truth[i] * std::exp(i % 2 == 0 ? a : -a));
+  }
+  auto r = exposureErrors(est, truth);
+  ASSERT_TRUE(r);
+  EXPECT_NEAR(r->scale, 1.0 / 0.7, 1e-12);
+  const double up = std::exp(a) - 1.0;
+  const double down = std::exp(-a) - 1.0;
+  EXPECT_NEAR(r->rmse_pct, 100.0 * std::sqrt(0.5 * (up * up + down * down)), 1e-10);
+  EXPECT_NEAR(r->max_pct, 100.0 * up, 1e-10);
+  EXPECT_EQ(r->count, truth.size());
+}
+
+TEST(Exposure, Errors) {
+  const std::vector<double> truth = {1.0, 2.0};
+  const std::vector<double> bad = {1.0, -2.0};
+  EXPECT_FALSE(exposureErrors(bad, truth));
+  EXPECT_FALSE(exposureErrors({}, {}));
+  const std::vector<double> one = {1.0};
+  EXPECT_FALSE(exposureErrors(one, truth));
+}
+
+}  // namespace
+}  // namespace lumaslam::eval
