@@ -1,26 +1,20 @@
 // `lumaslam eval` end to end, as a user runs it: the reference figures through the binary and
 // its JSON, the plot file, exit codes and one-line messages.
 #include <cmath>
-#include <fcntl.h>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <spawn.h>
-#include <sstream>
 #include <string>
-#include <sys/wait.h>
-#include <unistd.h>
 #include <vector>
 
 #include <Eigen/Geometry>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "cli_harness.h"
 #include "core/image.h"
 #include "io/photometric_files.h"
 #include "io/trajectory.h"
-
-extern char** environ;  // NOLINT(readability-identifier-naming)
 
 namespace {
 
@@ -28,19 +22,6 @@ namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
 const std::string kTraj = std::string(LUMASLAM_SHARED_DATA_DIR) + "/trajectories";
-
-struct Outcome {
-  int exit_code = -1;
-  std::string out;  // stdout
-  std::string err;  // stderr
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 void expectFourDigits(double value, double reference, const char* what) {
   const double unit = std::pow(10.0, std::floor(std::log10(std::abs(reference))) - 3);
@@ -56,42 +37,12 @@ std::size_t lineCount(const std::string& s) {
   return n;
 }
 
-class EvalCli : public ::testing::Test {
+class EvalCli : public lumaslam::testing::CliTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("lumaslam_eval_cli_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  Outcome run(const std::vector<std::string>& args) {
-    std::vector<std::string> argv_s = {LUMASLAM_BINARY, "eval"};
-    argv_s.insert(argv_s.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    argv.reserve(argv_s.size() + 1);
-    for (auto& a : argv_s) {
-      argv.push_back(a.data());
-    }
-    argv.push_back(nullptr);
-    const std::string out_path = (dir_ / "stdout.txt").string();
-    const std::string err_path = (dir_ / "stderr.txt").string();
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&fa, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    pid_t pid = -1;
-    EXPECT_EQ(posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ), 0);
-    posix_spawn_file_actions_destroy(&fa);
-    int status = 0;
-    EXPECT_EQ(waitpid(pid, &status, 0), pid);
-    Outcome o;
-    o.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    o.out = slurp(out_path);
-    o.err = slurp(err_path);
-    return o;
+  // `lumaslam eval ARGS...`
+  lumaslam::testing::Outcome run(std::vector<std::string> args) {
+    args.insert(args.begin(), "eval");
+    return CliTest::run(args);
   }
 
   nlohmann::json readJson(const fs::path& p) {
@@ -99,8 +50,6 @@ class EvalCli : public ::testing::Test {
     EXPECT_TRUE(in.good()) << "no " << p;
     return nlohmann::json::parse(in);  // throws (the test fails) on invalid JSON
   }
-
-  fs::path dir_;
 };
 
 TEST_F(EvalCli, Freiburg1XyzReferenceFiguresThroughJson) {
@@ -111,7 +60,7 @@ TEST_F(EvalCli, Freiburg1XyzReferenceFiguresThroughJson) {
   }
   const fs::path json = dir_ / "eval.json";
   const fs::path svg = dir_ / "plot.svg";
-  const Outcome o =
+  const lumaslam::testing::Outcome o =
       run({"--gt", gt, "--est", est, "--json", json.string(), "--plot", svg.string()});
   ASSERT_EQ(o.exit_code, 0) << o.err;
   const auto j = readJson(json);
@@ -148,8 +97,8 @@ TEST_F(EvalCli, KittiPosesWithTimesFiles) {
     GTEST_SKIP() << "shared data missing: " << kTraj;
   }
   const fs::path json = dir_ / "kitti.json";
-  const Outcome o = run({"--gt", gt, "--gt-times", times, "--est", est, "--est-times", times,
-                         "--json", json.string()});
+  const lumaslam::testing::Outcome o = run({"--gt", gt, "--gt-times", times, "--est", est,
+                                            "--est-times", times, "--json", json.string()});
   ASSERT_EQ(o.exit_code, 0) << o.err;
   const auto j = readJson(json);
   EXPECT_EQ(j["pairs"], 4541);
@@ -162,7 +111,7 @@ TEST_F(EvalCli, KittiPosesWithTimesFiles) {
 TEST_F(EvalCli, MissingFileIsInputErrorNamingIt) {
   const std::string missing = (dir_ / "no_such_trajectory.txt").string();
   std::ofstream(dir_ / "gt.txt") << "1.0 0 0 0 0 0 0 1\n2.0 1 0 0 0 0 0 1\n";
-  const Outcome o = run({"--gt", (dir_ / "gt.txt").string(), "--est", missing});
+  const lumaslam::testing::Outcome o = run({"--gt", (dir_ / "gt.txt").string(), "--est", missing});
   EXPECT_EQ(o.exit_code, 3);
   EXPECT_THAT(o.err, HasSubstr(missing));
   EXPECT_EQ(lineCount(o.err), 1U) << o.err;  // one line: the error
@@ -172,7 +121,8 @@ TEST_F(EvalCli, MissingFileIsInputErrorNamingIt) {
 TEST_F(EvalCli, MalformedFileIsInputErrorWithLine) {
   std::ofstream(dir_ / "gt.txt") << "1.0 0 0 0 0 0 0 1\n2.0 1 0 0 0 0 0 1\n";
   std::ofstream(dir_ / "est.txt") << "1.0 0 0 0 0 0 0 1\n2.0 1 0 0 0 0 1\n";  // 7 columns
-  const Outcome o = run({"--gt", (dir_ / "gt.txt").string(), "--est", (dir_ / "est.txt").string()});
+  const lumaslam::testing::Outcome o =
+      run({"--gt", (dir_ / "gt.txt").string(), "--est", (dir_ / "est.txt").string()});
   EXPECT_EQ(o.exit_code, 3);
   EXPECT_THAT(o.err, HasSubstr((dir_ / "est.txt").string() + ":2"));
 }
@@ -185,7 +135,7 @@ TEST_F(EvalCli, BadOptionsAreUsageErrors) {
   EXPECT_EQ(run({"--gt", t}).exit_code, 2);  // --est is required
   EXPECT_EQ(run({"--gt", t, "--est", t, "--max-dt", "-1"}).exit_code, 2);
   EXPECT_EQ(run({"--gt", t, "--est", t, "--rpe-unit", "parsecs"}).exit_code, 2);
-  const Outcome calib = run({"--gt", t, "--est", t, "--calib", dir_.string()});
+  const lumaslam::testing::Outcome calib = run({"--gt", t, "--est", t, "--calib", dir_.string()});
   EXPECT_EQ(calib.exit_code, 2);  // photometric truth needs a sequence folder
   EXPECT_THAT(calib.err, HasSubstr("--calib"));
   EXPECT_EQ(run({"--help"}).exit_code, 0);
@@ -240,7 +190,7 @@ TEST_F(EvalCli, SequenceFolderWithCalibration) {
   }
   const fs::path json = dir_ / "seq.json";
   const std::string gt_file = (seq / "groundtruth.txt").string();
-  const Outcome o = run(
+  const lumaslam::testing::Outcome o = run(
       {"--gt", seq.string(), "--est", gt_file, "--json", json.string(), "--calib", calib.string()});
   ASSERT_EQ(o.exit_code, 0) << o.err;
   const auto j = readJson(json);
@@ -262,7 +212,8 @@ TEST_F(EvalCli, SequenceFolderWithCalibration) {
   lumaslam::ImageF32 small(8, 6);
   small.fill(1.0F);
   ASSERT_TRUE(lumaslam::io::writeVignette((calib / "vignette.png").string(), small.view()));
-  const Outcome bad = run({"--gt", seq.string(), "--est", gt_file, "--calib", calib.string()});
+  const lumaslam::testing::Outcome bad =
+      run({"--gt", seq.string(), "--est", gt_file, "--calib", calib.string()});
   EXPECT_EQ(bad.exit_code, 3);
   EXPECT_THAT(bad.err, HasSubstr("vignette.png"));
 }

@@ -1,14 +1,10 @@
 // `lumaslam run` end to end, as a user runs it: exit codes, messages and stats.json.
 #include <chrono>
-#include <fcntl.h>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <signal.h>
-#include <spawn.h>
-#include <sstream>
 #include <string>
-#include <sys/wait.h>
 #include <thread>
 #include <unistd.h>
 #include <vector>
@@ -18,7 +14,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-extern char** environ;  // NOLINT(readability-identifier-naming)
+#include "cli_harness.h"
 
 namespace {
 
@@ -27,55 +23,10 @@ using ::testing::HasSubstr;
 
 const std::string kEuroc = std::string(LUMASLAM_SHARED_DATA_DIR) + "/euroc_v101_static";
 
-struct Outcome {
-  int exit_code = -1;
-  std::string err;  // stderr
-};
+using lumaslam::testing::Outcome;
 
-class RunCli : public ::testing::Test {
+class RunCli : public lumaslam::testing::CliTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("lumaslam_cli_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  // Starts the binary with stderr redirected to a file; returns its pid.
-  pid_t spawn(const std::vector<std::string>& args) {
-    std::vector<std::string> argv_s = {LUMASLAM_BINARY};
-    argv_s.insert(argv_s.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    argv.reserve(argv_s.size() + 1);
-    for (auto& a : argv_s) {
-      argv.push_back(a.data());
-    }
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    const std::string err_path = (dir_ / "stderr.txt").string();
-    posix_spawn_file_actions_addopen(&fa, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-    pid_t pid = -1;
-    EXPECT_EQ(posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ), 0);
-    posix_spawn_file_actions_destroy(&fa);
-    return pid;
-  }
-  Outcome wait(pid_t pid) {
-    int status = 0;
-    EXPECT_EQ(waitpid(pid, &status, 0), pid);
-    Outcome o;
-    o.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    std::ifstream in(dir_ / "stderr.txt");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    o.err = ss.str();
-    return o;
-  }
-  Outcome run(const std::vector<std::string>& args) { return wait(spawn(args)); }
-
   nlohmann::json stats(const fs::path& out) {
     std::ifstream in(out / "stats.json");
     EXPECT_TRUE(in.good()) << "no stats.json in " << out;
@@ -106,8 +57,6 @@ class RunCli : public ::testing::Test {
     std::ofstream(d / "camera.txt") << "Pinhole 50 50 32 24 0\n64 48\nnone\n64 48\n";
     return d;
   }
-
-  fs::path dir_;
 };
 
 TEST_F(RunCli, HelpListsRunAndExitsZero) {
