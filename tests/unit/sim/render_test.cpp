@@ -190,5 +190,34 @@ TEST(Render, MotionBlurAveragesSubFramesOnlyWhenMoving) {
   EXPECT_LT(energy(blurred), 0.9 * energy(sharp));
 }
 
+// Rolling shutter: the centre row is exposed at the frame's timestamp (the ground-truth pose),
+// so it matches the global-shutter render; rows far from it see the camera elsewhere.
+TEST(Render, RollingShutterCentreRowIsTheGroundTruthPose) {
+  sim::SimConfig cfg = smallConfig("fast");
+  cfg.height = 121;  // an odd height has an exact centre row
+  cfg.render.edge_supersampling = false;
+  auto s = sim::Simulator::create(cfg);
+  ASSERT_TRUE(s);
+  sim::RenderSettings rs = cfg.render;
+  rs.motion_blur = false;
+  sim::Renderer global((*s)->scene(), (*s)->intrinsics(), rs);
+  rs.line_time_s = 100e-6;
+  sim::Renderer rolling((*s)->scene(), (*s)->intrinsics(), rs);
+  ImageF32 a;
+  ImageF32 b;
+  global.render((*s)->path(), 0.7, 0.0, a);
+  rolling.render((*s)->path(), 0.7, 0.0, b);
+  auto rowDiff = [&](int y) {
+    double d = 0;
+    for (int x = 0; x < a.width(); ++x) {
+      d += std::abs(static_cast<double>(a.view()(x, y) - b.view()(x, y)));
+    }
+    return d / a.width();
+  };
+  EXPECT_EQ(rowDiff(60), 0.0);
+  EXPECT_GT(rowDiff(0), 1e-3);
+  EXPECT_GT(rowDiff(120), 1e-3);
+}
+
 }  // namespace
 }  // namespace lumaslam
