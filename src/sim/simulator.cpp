@@ -120,7 +120,7 @@ Result<SimConfig> presetConfig(const std::string& name, std::uint64_t seed) {
     c.exposure.target_mean = 95.0;
   } else if (name == "dark") {
     c.frames = 300;
-    c.scene.light_scale = 0.06;
+    c.scene.light_scale = 0.025;  // dim even at the longest exposure and gain 8
     c.sensor.gain = 8.0;
     c.exposure.max_ms = 30.0;
     c.motion.yaw_centre_deg = yaw;
