@@ -3,23 +3,49 @@
 # dpkg what is missing and calls apt only for that, so the demo and the test command can both
 # call it every time at no cost.
 #
-#   scripts/deps.sh            build + test dependencies of the host build
-#   scripts/deps.sh --check    only report; exit 1 if anything is missing
+#   scripts/deps.sh                  build + test dependencies of the host build
+#   scripts/deps.sh --cross          host tools of the aarch64 cross build (cross compiler, qemu,
+#                                    apt/dpkg for scripts/sysroot.sh); the target's libraries
+#                                    come from the arm64 sysroot, never from the host
+#   scripts/deps.sh [--cross] --check  only report; exit 1 if anything is missing
+#   scripts/deps.sh --libraries      print the library -dev packages, one a line (no check)
 set -euo pipefail
 
 # Libraries (all from Debian 12 main) and the tools the build and the checks use.
-PACKAGES=(
-  build-essential cmake ninja-build ccache pkg-config git
+# LIBRARIES is also the list scripts/sysroot.sh unpacks for arm64 (it reads `deps.sh --libraries`).
+LIBRARIES=(
   libeigen3-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-features2d-dev
   libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev libexpected-dev nlohmann-json3-dev
   libzip-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+)
+PACKAGES=(
+  build-essential cmake ninja-build ccache pkg-config git
+  "${LIBRARIES[@]}"
   clang-format clang-tidy
 )
 
-check_only=0
-[[ "${1:-}" == "--check" ]] && check_only=1
+# Host tools of the cross build (scripts/cross.sh, scripts/sysroot.sh). Only amd64 packages: the
+# arm64 libraries are unpacked into a separate sysroot, because installing arm64 packages into
+# the host (multiarch) would remove the amd64 OpenCV and upgrade the host's libc and systemd.
+CROSS_PACKAGES=(
+  cmake ninja-build ccache pkg-config
+  g++-aarch64-linux-gnu binutils-aarch64-linux-gnu
+  qemu-user file
+  apt dpkg debian-archive-keyring ca-certificates
+)
+
+check_only=0 cross=0
+for a in "$@"; do
+  case "$a" in
+    --check) check_only=1 ;;
+    --cross) cross=1 ;;
+    --libraries) printf '%s\n' "${LIBRARIES[@]}"; exit 0 ;;
+    *) echo "usage: $0 [--cross] [--check] | --libraries" >&2; exit 2 ;;
+  esac
+done
+[[ $cross -eq 1 ]] && PACKAGES=("${CROSS_PACKAGES[@]}")
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -43,5 +69,5 @@ fi
 echo "lumaslam: installing ${#missing[@]} Debian packages: ${missing[*]}" >&2
 export DEBIAN_FRONTEND=noninteractive
 apt-get update -qq
-apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+apt-get install -y -qq -o DPkg::Lock::Timeout=600 --no-install-recommends "${missing[@]}" >/dev/null
 echo "lumaslam: dependencies installed" >&2

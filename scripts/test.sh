@@ -7,21 +7,26 @@
 #   4. clang-tidy over src/, tests/ and bench/
 #   5. ASan+UBSan build + every unit and integration test
 #   6. TSan build of the threaded tests (label tsan) + those tests
-# Options: --quick (steps 1-3 only), --no-sanitizers (skip 5-6), --no-tidy (skip 4).
+#   7. aarch64 cross build (scripts/cross.sh): arm64 sysroot cached in ~/.cache/lumaslam, `file`
+#      check, the aarch64 binary's sim + run end to end under qemu-aarch64, and every unit test
+#      under qemu-aarch64 (ctest --preset aarch64)
+# Options: --quick (steps 1-3 only), --no-sanitizers (skip 5-6), --no-tidy (skip 4),
+# --no-cross (skip 7).
 # Build trees live in build/<preset>; ccache (when installed) makes re-runs cheap.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-quick=0 sanitizers=1 tidy=1
+quick=0 sanitizers=1 tidy=1 cross=1
 for a in "$@"; do
   case "$a" in
     --quick) quick=1 ;;
     --no-sanitizers) sanitizers=0 ;;
     --no-tidy) tidy=0 ;;
-    *) echo "usage: $0 [--quick] [--no-sanitizers] [--no-tidy]" >&2; exit 2 ;;
+    --no-cross) cross=0 ;;
+    *) echo "usage: $0 [--quick] [--no-sanitizers] [--no-tidy] [--no-cross]" >&2; exit 2 ;;
   esac
 done
-[[ $quick -eq 1 ]] && { sanitizers=0; tidy=0; }
+[[ $quick -eq 1 ]] && { sanitizers=0; tidy=0; cross=0; }
 
 bash scripts/deps.sh
 export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}"
@@ -58,5 +63,9 @@ if [[ $sanitizers -eq 1 ]]; then
   cmake --build --preset tsan --target "${tsan_targets[@]}"
   step "tsan tests"
   TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 ctest --preset tsan
+fi
+if [[ $cross -eq 1 ]]; then
+  step "aarch64 cross build + unit tests under qemu (scripts/cross.sh)"
+  bash scripts/cross.sh
 fi
 step "all test stages passed"

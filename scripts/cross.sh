@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# The aarch64 cross build, end to end, as CI runs it:
+#   1. host tools of the cross build (scripts/deps.sh --cross: cross g++, qemu-user, file)
+#   2. the arm64 sysroot (scripts/sysroot.sh; cached outside the tree, a no-op when up to date)
+#   3. cmake --preset aarch64 + build (ccache as in scripts/test.sh)
+#   4. `file` must report lumaslam as an aarch64 ELF; under qemu the aarch64 lumaslam renders a
+#      short simulated sequence and `run` plays it into valid outputs (end to end on the target)
+#   5. ctest --preset aarch64: the unit tests under qemu-aarch64
+# Options: --no-tests (steps 1-4), --jobs N (build jobs; default: the preset's).
+# Prints the wall time of every step.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+tests=1 jobs=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --no-tests) tests=0 ;;
+    --jobs) jobs=(--parallel "${2:?--jobs needs a number}"); shift ;;
+    *) echo "usage: $0 [--no-tests] [--jobs N]" >&2; exit 2 ;;
+  esac
+  shift
+done
+
+export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}"
+export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
+export CCACHE_MAXSIZE="${CCACHE_MAXSIZE:-5G}"
+
+start=$(date +%s) last=$(date +%s)
+times=()
+step() {
+  local now; now=$(date +%s)
+  [[ -n "${current:-}" ]] && times+=("$(printf '%5ss  %s' "$((now - last))" "$current")")
+  last=$now current="$*"
+  printf '\n=== [%4ss] %s\n' "$((now - start))" "$*"
+}
+
+step "cross host tools (scripts/deps.sh --cross)"
+bash scripts/deps.sh --cross
+
+step "arm64 sysroot (scripts/sysroot.sh)"
+sysroot=$(bash scripts/sysroot.sh | tail -1)
+export LUMASLAM_SYSROOT_DIR="$sysroot"
+
+step "configure (cmake --preset aarch64)"
+cmake --preset aarch64 >/dev/null
+
+step "build (cmake --build --preset aarch64)"
+cmake --build --preset aarch64 "${jobs[@]}"
+
+step "check: lumaslam is an aarch64 ELF and runs under qemu"
+bin=build/aarch64/src/app/lumaslam
+info=$(file -b "$bin")
+echo "$bin: $info"
+[[ "$info" == ELF\ 64-bit\ LSB\ *ARM\ aarch64* ]] || { echo "lumaslam: $bin is not an aarch64 ELF" >&2; exit 1; }
+qemu-aarch64 -L "$sysroot" "$bin" --help >/dev/null ||
+  { echo "lumaslam: $bin --help failed under qemu-aarch64 -L $sysroot" >&2; exit 1; }
+smoke=build/aarch64/smoke
+rm -rf "$smoke"
+qemu-aarch64 -L "$sysroot" "$bin" sim --preset autoexp --frames 30 --width 320 --height 240 \
+  --out "$smoke/seq" -q
+qemu-aarch64 -L "$sysroot" "$bin" run --source "dataset:$smoke/seq" --out "$smoke/run" -q
+grep -q '"in": 30' "$smoke/run/stats.json" ||
+  { echo "lumaslam: aarch64 run on the simulated sequence: $smoke/run/stats.json lacks 30 frames in" >&2; exit 1; }
+echo "aarch64 end to end: sim 30 frames + run -> $smoke/run/stats.json"
+
+if [[ $tests -eq 1 ]]; then
+  step "unit tests under qemu-aarch64 (ctest --preset aarch64)"
+  ctest --preset aarch64
+fi
+step "cross build passed"
+printf '%s\n' "${times[@]}"
+printf '%5ss  total\n' "$(( $(date +%s) - start ))"
