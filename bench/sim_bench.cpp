@@ -1,6 +1,7 @@
 // Simulator speed: one frame (render + sensor) at 640x480 for each preset, one core, after
-// start-up (textures generated, auto-exposure settled). Baselines in the same run: a memcpy of
-// the 8-bit frame and the PNG encoding the sequence writer adds per frame.
+// start-up (textures generated, auto-exposure settled), averaged over the first 150 frames (5 s
+// of the sequence, so that blur and view changes are represented). Baselines in the same run: a
+// memcpy of the 8-bit frame and the PNG encoding the sequence writer adds per frame.
 #include <cstring>
 #include <vector>
 
@@ -21,8 +22,6 @@ void renderPreset(benchmark::State& state, const char* preset) {
     return;
   }
   cfg->response = "builtin";  // the response does not change the cost
-  cfg->frames = 100000;       // the path's duration; frames are rendered in order
-  sim::finalizeConfig(*cfg);
   auto s = sim::Simulator::create(*cfg);
   if (!s) {
     state.SkipWithError(s.error().message.c_str());
@@ -54,12 +53,12 @@ void BM_SimFrame_dark(benchmark::State& s) {
 void BM_SimFrame_loop(benchmark::State& s) {
   renderPreset(s, "loop");
 }
-BENCHMARK(BM_SimFrame_const)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_SimFrame_autoexp)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_SimFrame_lowtex)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_SimFrame_fast)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_SimFrame_dark)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_SimFrame_loop)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SimFrame_const)->Unit(benchmark::kMillisecond)->Iterations(150);
+BENCHMARK(BM_SimFrame_autoexp)->Unit(benchmark::kMillisecond)->Iterations(150);
+BENCHMARK(BM_SimFrame_lowtex)->Unit(benchmark::kMillisecond)->Iterations(150);
+BENCHMARK(BM_SimFrame_fast)->Unit(benchmark::kMillisecond)->Iterations(150);
+BENCHMARK(BM_SimFrame_dark)->Unit(benchmark::kMillisecond)->Iterations(150);
+BENCHMARK(BM_SimFrame_loop)->Unit(benchmark::kMillisecond)->Iterations(150);
 
 // The writer's PNG encoding of one rendered frame (level 1, RLE), and a memcpy baseline.
 void BM_SimPngEncode(benchmark::State& state) {

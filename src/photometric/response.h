@@ -47,8 +47,8 @@ class Response {
   // not strictly increasing from f(0) = 0 to f(1) = 1 within the 8-bit range.
   static Result<Response> fromEmor(const EmorModel& model, std::span<const double> coeffs);
   // Built-in fallback: a filmic curve, f(E) = (1 + a) E^(1/gamma) / (E^(1/gamma) + a), with a
-  // toe; roughly what a consumer sensor's default tone curve does.
-  static Response builtin(double gamma = 2.2, double shoulder = 0.15);
+  // toe; roughly what a consumer sensor's default tone curve does (mid-grey 0.18 -> 0.63).
+  static Response builtin(double gamma = 2.2, double shoulder = 1.0);
 
   // Continuous pixel value in [0, 255] for normalised irradiance e (clamped to [0, 1]): the
   // exact inverse of the piecewise-linear g (a coarse table finds the segment).

@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include "../io/test_util.h"
 #include "core/sim3.h"
 #include "io/trajectory.h"
 
@@ -48,43 +49,10 @@ inline io::Trajectory transformed(const io::Trajectory& in, const Sim3d& S) {
   return out;
 }
 
-// Thread-safety: thread-bound. Removes the directory and everything in it on destruction.
-class TempDir {
- public:
-  TempDir() {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "lumaslam_eval_XXXXXX").string();
-    if (::mkdtemp(tmpl.data()) == nullptr) {
-      ADD_FAILURE() << "mkdtemp failed";
-    }
-    path_ = tmpl;
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  TempDir(TempDir&&) = delete;
-  TempDir& operator=(TempDir&&) = delete;
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  [[nodiscard]] const std::string& path() const { return path_; }
-  [[nodiscard]] std::string file(std::string_view name) const {
-    return path_ + "/" + std::string(name);
-  }
-
- private:
-  std::string path_;
-};
-
-inline void writeText(const std::string& path, std::string_view text) {
-  std::filesystem::create_directories(std::filesystem::path(path).parent_path());
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-  ASSERT_TRUE(out.good()) << path;
-}
-
-inline std::string sharedData(std::string_view rel) {
-  return std::string(LUMASLAM_SHARED_DATA_DIR) + "/" + std::string(rel);
-}
+// The io tests' temporary directory and file helpers.
+using io::test::sharedData;
+using io::test::TempDir;
+using io::test::writeText;
 
 }  // namespace lumaslam::eval::test
 

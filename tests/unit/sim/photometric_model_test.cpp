@@ -42,8 +42,9 @@ TEST(Response, IdentityIsLinear) {
 TEST(Response, BuiltinIsMonotoneAndInvertible) {
   const auto r = photometric::Response::builtin();
   expectInverseOfForward(r);
-  // A tone curve brightens mid-grey.
-  EXPECT_GT(r.forward(0.18F), 0.18F * 255.0F);
+  // A tone curve brightens mid-grey, as real cameras do, without crushing the highlights.
+  EXPECT_GT(r.forward(0.18F), 0.5F * 255.0F);
+  EXPECT_LT(r.forward(0.18F), 0.7F * 255.0F);
 }
 
 TEST(Response, FromInverseNormalisesAndRejectsBadCurves) {
