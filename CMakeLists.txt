@@ -40,6 +40,7 @@ find_package(nlohmann_json 3 REQUIRED)
 # libzip's CMake config insists on its command-line tools (zipcmp, ...); pkg-config does not.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
+pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)  # sd_notify (Type=notify)
 
 add_subdirectory(src/core)
 add_subdirectory(src/io)

@@ -3,6 +3,9 @@
 # the program with exit code 2 and a message naming the file, line, key and what is expected.
 # A --config file only needs the keys it changes; the rest keep the values below.
 
+# source: v4l2:/dev/video0   # what `lumaslam run` reads when --source is not given (dataset:PATH,
+#                             # v4l2:/dev/videoN, libcamera:ID); a service's config names its camera
+
 pipeline:
   pool_slots: 24          # frame slots allocated at start-up (the memory bound of the frame path)
   ring_capacity: 8        # entries per inter-stage ring, a power of two; a full ring drops its oldest frame

@@ -79,6 +79,19 @@ class Section {
     }
     *out = x;
   }
+  // A non-empty string (a YAML scalar).
+  void string(const std::string& key, std::string* out) {
+    const YAML::Node v = get(key);
+    if (!v) {
+      return;
+    }
+    if (!v.IsScalar() || v.Scalar().empty()) {
+      fail(v,
+           fmt::format("key '{}': expected a non-empty string, got '{}'", qualified(key), text(v)));
+      return;
+    }
+    *out = v.Scalar();
+  }
   template <typename E>
   void choice(const std::string& key, std::initializer_list<std::pair<const char*, E>> options,
               E* out) {
@@ -201,6 +214,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     return cfg;  // an empty file changes nothing
   }
   Section top(root, source_name, "", &error);
+  top.string("source", &cfg.source);
   {
     Section s = top.child("pipeline");
     s.integer("pool_slots", 4, 4096, &cfg.pipeline.pool_slots);

@@ -27,6 +27,9 @@ struct ThreadConfig {
 };
 
 struct AppConfig {
+  // dataset:PATH | v4l2:/dev/videoN | libcamera:ID; `run --source` overrides it. Empty in the
+  // built-in defaults: `run` then needs --source (a service's config file names its camera).
+  std::string source;
   struct Pipeline {
     int pool_slots = 0;
     int ring_capacity = 0;

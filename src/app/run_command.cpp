@@ -13,10 +13,12 @@
 #include <spdlog/spdlog.h>
 
 #include "app/config.h"
+#include "app/service_notifier.h"
 #include "app/source_spec.h"
 #include "io/atomic_file.h"
 #include "io/dataset.h"
 #include "pipeline/alloc_counter.h"
+#include "pipeline/clock.h"
 #include "pipeline/dataset_player.h"
 #include "pipeline/frame_pool.h"
 #include "pipeline/photometric_stage.h"
@@ -193,6 +195,11 @@ json statsJson(const pipeline::RunStats& s, const json& source, const std::strin
 }  // namespace
 
 int runCommand(const RunOptions& options) {
+  // First: a SIGTERM during start-up (systemd stopping a service that is still opening its
+  // source) then ends the run cleanly at its first frame instead of killing the process.
+  if (auto r = pipeline::shutdown::install(); !r) {
+    return fail(r.error());
+  }
   auto cfg = loadConfig(options.config_path);
   if (!cfg) {
     return fail(cfg.error());
@@ -212,14 +219,21 @@ int runCommand(const RunOptions& options) {
     cfg->player.max_frames = *options.max_frames;
   }
 
-  auto spec = parseSourceSpec(options.source);
+  const std::string source_text = !options.source.empty() ? options.source : cfg->source;
+  if (source_text.empty()) {
+    spdlog::error(
+        "no source: give --source dataset:PATH|v4l2:/dev/videoN|libcamera:ID or a "
+        "'source:' key in the --config file");
+    return 2;
+  }
+  auto spec = parseSourceSpec(source_text);
   if (!spec) {
     return fail(spec.error());
   }
   if (spec->kind != SourceSpec::Kind::Dataset) {
     return fail(
         Error{ErrorKind::Device,
-              fmt::format("--source {}: the {} driver is not in this build yet", options.source,
+              fmt::format("--source {}: the {} driver is not in this build yet", source_text,
                           spec->kind == SourceSpec::Kind::V4l2 ? "V4L2" : "libcamera")});
   }
   auto dataset = io::openDataset(spec->location);
@@ -284,11 +298,7 @@ int runCommand(const RunOptions& options) {
   } else {
     mlock.reason = "disabled by threads.lock_memory";
   }
-  if (auto r = pipeline::shutdown::install(); !r) {
-    return fail(r.error());
-  }
-
-  json source = {{"spec", options.source},
+  json source = {{"spec", source_text},
                  {"format", ds.format() == io::DatasetFormat::TumMonoVo ? "tum_monovo" : "euroc"},
                  {"path", ds.path()},
                  {"width", ds.width()},
@@ -303,11 +313,32 @@ int runCommand(const RunOptions& options) {
     pipeline::shutdown::uninstall();
     return fail(r.error());
   }
+  ServiceNotifier notifier = ServiceNotifier::fromEnvironment();
+  notifier.ready(fmt::format("running: {} ({} frames)", source_text, ds.frames().size()));
+  std::vector<std::uint64_t> beats((*runner)->threadCount());
   const bool progress = !options.quiet && cfg->progress_interval_s > 0;
   bool printed_progress = false;
   auto last = t0;
+  auto last_status = t0;
+  bool stop_announced = false;
   while (!(*runner)->finished()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    (*runner)->heartbeats(beats);
+    notifier.poll(beats, pipeline::monotonicNs());
+    if (notifier.notifying()) {
+      const auto now = std::chrono::steady_clock::now();
+      if (pipeline::shutdown::requested() && !stop_announced) {
+        notifier.stopping("stopping: draining the pipeline and writing outputs");
+        stop_announced = true;
+      } else if (std::chrono::duration<double>(now - last_status).count() >= 5.0) {
+        last_status = now;
+        const auto s = (*runner)->stats();
+        const double el = std::chrono::duration<double>(now - t0).count();
+        notifier.status(fmt::format("running: {} frames, {:.1f} fps, {} dropped", s.frames_in,
+                                    el > 0 ? static_cast<double>(s.frames_in) / el : 0.0,
+                                    s.droppedTotal()));
+      }
+    }
     if (progress) {
       const auto now = std::chrono::steady_clock::now();
       if (std::chrono::duration<double>(now - last).count() >= cfg->progress_interval_s) {
@@ -330,8 +361,16 @@ int runCommand(const RunOptions& options) {
     std::fputc('\n', stderr);
   }
 
-  const json j =
-      statsJson(stats, source, photometric_mode, **pool, mlock, rc.warmup_frames, wall_s);
+  if (!stop_announced) {
+    notifier.stopping("stopping: writing outputs");
+  }
+  json j = statsJson(stats, source, photometric_mode, **pool, mlock, rc.warmup_frames, wall_s);
+  j["service"] = {
+      {"notify", notifier.notifying()},
+      {"watchdog_interval_s", notifier.watchdogIntervalNs() > 0
+                                  ? json(static_cast<double>(notifier.watchdogIntervalNs()) * 1e-9)
+                                  : json(nullptr)},
+      {"watchdog_pings", notifier.pings()}};
   const std::string stats_path = (std::filesystem::path(options.out_dir) / "stats.json").string();
   if (auto r = io::writeFileAtomic(stats_path, j.dump(2) + "\n"); !r) {
     return fail(r.error());
@@ -359,8 +398,8 @@ Subcommand addRunCommand(CLI::App& app) {
   CLI::App* run =
       app.add_subcommand("run", "Play a source through the pipeline and write outputs into --out");
   run->add_option("--source", parsed->opts.source,
-                  "dataset:PATH (TUM monoVO folder or EuRoC mav0), v4l2:/dev/videoN, libcamera:ID")
-      ->required();
+                  "dataset:PATH (TUM monoVO folder or EuRoC mav0), v4l2:/dev/videoN, libcamera:ID "
+                  "(default: the config's 'source:' key)");
   run->add_option("--config", parsed->opts.config_path,
                   "YAML file overriding keys of config/default.yaml");
   run->add_option("--out", parsed->opts.out_dir, "output directory (created if missing)")

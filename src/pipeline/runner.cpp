@@ -66,6 +66,7 @@ struct Runner::StageState {
   std::atomic<std::uint64_t> gaps{0};
   std::atomic<std::uint64_t> allocs_in_process{0};
   std::atomic<std::uint64_t> allocs_on_thread{0};
+  std::atomic<std::uint64_t> heartbeat{0};
   LatencyHistogram latency;
   std::uint64_t next_seq = 0;
   bool have_seq = false;
@@ -146,6 +147,15 @@ Runner::~Runner() {
     requestStop();
     join();
   }
+}
+
+std::size_t Runner::heartbeats(std::span<std::uint64_t> out) const {
+  const std::size_t n = std::min(out.size(), threadCount());
+  for (std::size_t i = 0; i < n; ++i) {
+    out[i] = i == 0 ? source_heartbeat_.load(std::memory_order_relaxed)
+                    : stages_[i - 1].heartbeat.load(std::memory_order_relaxed);
+  }
+  return n;
 }
 
 void Runner::requestStop() {
@@ -289,6 +299,7 @@ void Runner::handleFrame(std::size_t stage, SlotIndex idx) {
 void Runner::produceUntilEnd() {
   std::uint64_t frames = 0;
   for (;;) {
+    bump(source_heartbeat_);
     if (stopRequested()) {
       break;
     }
@@ -323,6 +334,7 @@ void Runner::stageLoop(std::size_t stage) {
   Backoff backoff;
   std::uint64_t frames = 0;
   for (;;) {
+    bump(s.heartbeat);
     const std::uint64_t a0 = alloc::threadCount();
     SlotIndex idx = kInvalidSlot;
     if (!s.in->tryPop(idx)) {

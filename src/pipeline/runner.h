@@ -132,6 +132,13 @@ class Runner {
   // Live snapshot (exact after join()).
   [[nodiscard]] RunStats stats() const;
 
+  // Liveness for a watchdog: every pipeline thread (the source first, then each stage) bumps
+  // its counter once per loop iteration, idle polls included, so a counter that stops moving
+  // means a thread is stuck inside a call (a hung driver, a stage that never returns).
+  // Allocation-free; fills min(out.size(), threadCount()) entries and returns that count.
+  [[nodiscard]] std::size_t threadCount() const { return num_stages_ + 1; }
+  std::size_t heartbeats(std::span<std::uint64_t> out) const;
+
  private:
   struct StageState;
   enum class Step { Frame, NoFrame, End };
@@ -163,6 +170,7 @@ class Runner {
   std::atomic<std::uint64_t> dropped_exhausted_{0};
   std::atomic<std::uint64_t> source_gaps_{0};
   std::atomic<std::uint64_t> source_allocs_{0};
+  std::atomic<std::uint64_t> source_heartbeat_{0};
   std::uint64_t next_source_seq_ = 0;
   bool have_source_seq_ = false;
   // Written by the last stage's thread.

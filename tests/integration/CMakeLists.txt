@@ -21,3 +21,11 @@ lumaslam_add_test(integration_sim_cli_test
   LABELS integration TIMEOUT 300)
 target_compile_definitions(integration_sim_cli_test PRIVATE LUMASLAM_BINARY="$<TARGET_FILE:lumaslam>")
 add_dependencies(integration_sim_cli_test lumaslam)
+
+# `lumaslam run` under a fake systemd notification socket: READY/WATCHDOG/STOPPING, SIGTERM.
+lumaslam_add_test(integration_service_cli_test
+  SOURCES service_cli_test.cpp
+  DEPS lumaslam_io nlohmann_json::nlohmann_json
+  LABELS integration TIMEOUT 300)
+target_compile_definitions(integration_service_cli_test PRIVATE LUMASLAM_BINARY="$<TARGET_FILE:lumaslam>")
+add_dependencies(integration_service_cli_test lumaslam)

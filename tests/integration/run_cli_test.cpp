@@ -14,6 +14,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "../common/fake_systemd.h"
 #include "cli_harness.h"
 
 namespace {
@@ -179,10 +180,18 @@ TEST_F(RunCli, SigtermDrainsAndWritesStats) {
     GTEST_SKIP() << "shared data missing: " << kEuroc;
   }
   const fs::path out = dir_ / "out";
-  // Real-time pacing: 95 frames at 20 Hz take ~4.75 s, so SIGTERM after 1.5 s lands mid-run.
+  // Real-time pacing: 95 frames at 20 Hz take ~4.75 s, so SIGTERM 1 s after READY (the binary
+  // says READY=1 on the notification socket once its pipeline runs; start-up on a loaded CI
+  // machine can take longer than that) lands mid-run.
+  lumaslam::testing::FakeSystemd systemd(nullptr);
   const pid_t pid =
       spawn({"run", "--source", "dataset:" + kEuroc, "--out", out.string(), "--realtime", "-q"});
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  std::string ready;
+  for (int i = 0; i < 150 && ready.empty(); ++i) {  // up to 30 s
+    ready = systemd.receive();
+  }
+  EXPECT_THAT(ready, HasSubstr("READY=1"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
   ASSERT_EQ(::kill(pid, SIGTERM), 0);
   const Outcome o = wait(pid);
   EXPECT_EQ(o.exit_code, 0) << o.err;

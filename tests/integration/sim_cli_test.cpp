@@ -108,7 +108,17 @@ TEST_F(SimCli, SigintLeavesNoPartialSequence) {
   const fs::path seq = dir_ / "long";
   const pid_t pid = spawn({"sim", "--preset", "loop", "--width", "160", "--height", "120", "--out",
                            seq.string(), "-q"});
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  // Interrupt once it is writing frames (the staging folder has images): on a loaded machine
+  // start-up can take a while.
+  bool writing = false;
+  for (int i = 0; i < 600 && !writing; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    for (const auto& e : fs::directory_iterator(dir_)) {
+      writing = writing || (e.path().filename().string().find(".long.partial") == 0 &&
+                            fs::exists(e.path() / "images" / "00005.png"));
+    }
+  }
+  ASSERT_TRUE(writing);
   ::kill(pid, SIGINT);
   const auto o = wait(pid);
   EXPECT_NE(o.exit_code, 0);

@@ -1,1 +1,2 @@
 lumaslam_add_test(app_config_test SOURCES config_test.cpp DEPS lumaslam_app LABELS unit)
+lumaslam_add_test(app_service_notifier_test SOURCES service_notifier_test.cpp DEPS lumaslam_app LABELS unit)

@@ -1,6 +1,7 @@
 // Runner: sync and threaded runs, drain accounting, stage results, source errors, SIGTERM.
 #include "pipeline/runner.h"
 
+#include <atomic>
 #include <csignal>
 #include <thread>
 
@@ -230,6 +231,55 @@ TEST(Runner, RequestStopFromAnotherThread) {
   stopper.join();
   EXPECT_TRUE(st.stopped_by_request);
   EXPECT_EQ(st.signal, 0);
+  expectDrained(st, **pool);
+}
+
+// A stage that blocks inside process() until released: what a hung driver or a stage that never
+// returns looks like from the watchdog's side.
+class BlockingStage final : public Stage {
+ public:
+  [[nodiscard]] const char* name() const override { return "blocking"; }
+  [[nodiscard]] const char* threadName() const override { return "tracking"; }
+  StageResult process(FrameSlot& /*slot*/) override {
+    entered.store(true);
+    while (!release.load()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return StageResult::Forward;
+  }
+  std::atomic<bool> entered{false};
+  std::atomic<bool> release{false};
+};
+
+TEST(Runner, HeartbeatsStopForAThreadStuckInACallAndMoveOtherwise) {
+  auto pool = FramePool::create({Runner::minPoolSlots(4, 2), 16, 16, 1});
+  ASSERT_TRUE(pool.has_value());
+  CountingSource source(16, 16, 0);
+  CheckStage check;
+  BlockingStage blocking;
+  std::array<Stage*, 2> stages{&check, &blocking};
+  auto runner = Runner::create(**pool, source, stages, {});
+  ASSERT_TRUE(runner.has_value());
+  ASSERT_EQ((*runner)->threadCount(), 3U);
+  ASSERT_TRUE((*runner)->start().has_value());
+  while (!blocking.entered.load()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  std::array<std::uint64_t, 3> a{};
+  std::array<std::uint64_t, 3> b{};
+  ASSERT_EQ((*runner)->heartbeats(a), 3U);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_EQ((*runner)->heartbeats(b), 3U);
+  EXPECT_GT(b[0], a[0]) << "the source loop is alive (it drops frames into full rings)";
+  EXPECT_GT(b[1], a[1]) << "stage 0 is alive (idle or working)";
+  EXPECT_EQ(b[2], a[2]) << "stage 1 is stuck inside process(): its heartbeat must not move";
+  blocking.release.store(true);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::array<std::uint64_t, 3> c{};
+  (*runner)->heartbeats(c);
+  EXPECT_GT(c[2], b[2]) << "released: stage 1 beats again";
+  (*runner)->requestStop();
+  const RunStats st = (*runner)->join();
   expectDrained(st, **pool);
 }
 
