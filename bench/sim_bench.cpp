@@ -80,8 +80,8 @@ void BM_SimPngEncode(benchmark::State& state) {
 BENCHMARK(BM_SimPngEncode)->Unit(benchmark::kMillisecond);
 
 void BM_Memcpy640x480u8(benchmark::State& state) {
-  std::vector<std::uint8_t> a(640 * 480, 7);
-  std::vector<std::uint8_t> b(640 * 480);
+  std::vector<std::uint8_t> a(std::size_t{640} * 480, 7);
+  std::vector<std::uint8_t> b(std::size_t{640} * 480);
   for (auto _ : state) {
     std::memcpy(b.data(), a.data(), a.size());
     benchmark::ClobberMemory();

@@ -155,7 +155,8 @@ TEST(Sensor, NoiseFreeChainInvertsToWithinHalfAStep) {
       if (m == 0 || m == 255) {
         continue;
       }
-      const double truth = sensor.irradiance(radiance.view()(x, y), x, y, exposure);
+      const double truth =
+          sensor.irradiance(static_cast<double>(radiance.view()(x, y)), x, y, exposure);
       const auto gm = [&](int i) { return static_cast<double>(g[static_cast<std::size_t>(i)]); };
       const double step = 0.5 * std::max(gm(m + 1) - gm(m), gm(m) - gm(m - 1));
       EXPECT_NEAR(gm(m), truth, step + 1e-5) << x << "," << y;

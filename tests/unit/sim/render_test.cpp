@@ -122,6 +122,7 @@ TEST(Render, ImageContentIsConsistentWithTheGroundTruthMotion) {
   ASSERT_TRUE(s);
   std::vector<ImageF32> radiance(10);
   std::vector<SE3d> poses;
+  poses.reserve(10);
   ImageU8 frame;
   for (int i = 0; i < 10; ++i) {
     poses.push_back((*s)->next(frame, &radiance[static_cast<std::size_t>(i)]).T_world_cam);
@@ -137,7 +138,7 @@ TEST(Render, ImageContentIsConsistentWithTheGroundTruthMotion) {
     return (1 - wy) * ((1 - wx) * v(x0, y0) + wx * v(x0 + 1, y0)) +
            wy * ((1 - wx) * v(x0, y0 + 1) + wx * v(x0 + 1, y0 + 1));
   };
-  auto medianError = [&](int a, const SE3d& pose_b, int b) {
+  auto median_error = [&](int a, const SE3d& pose_b, int b) {
     std::vector<double> errs;
     sim::Rng rng(2);
     for (int n = 0; n < 2000; ++n) {
@@ -158,8 +159,8 @@ TEST(Render, ImageContentIsConsistentWithTheGroundTruthMotion) {
     std::nth_element(errs.begin(), errs.begin() + static_cast<long>(errs.size() / 2), errs.end());
     return errs[errs.size() / 2];
   };
-  const double right = medianError(0, poses[4], 4);
-  const double wrong = medianError(0, poses[9], 4);
+  const double right = median_error(0, poses[4], 4);
+  const double wrong = median_error(0, poses[9], 4);
   EXPECT_LT(right, 0.03);
   EXPECT_GT(wrong, 3 * right);
 }
@@ -207,16 +208,16 @@ TEST(Render, RollingShutterCentreRowIsTheGroundTruthPose) {
   ImageF32 b;
   global.render((*s)->path(), 0.7, 0.0, a);
   rolling.render((*s)->path(), 0.7, 0.0, b);
-  auto rowDiff = [&](int y) {
+  auto row_diff = [&](int y) {
     double d = 0;
     for (int x = 0; x < a.width(); ++x) {
       d += std::abs(static_cast<double>(a.view()(x, y) - b.view()(x, y)));
     }
     return d / a.width();
   };
-  EXPECT_EQ(rowDiff(60), 0.0);
-  EXPECT_GT(rowDiff(0), 1e-3);
-  EXPECT_GT(rowDiff(120), 1e-3);
+  EXPECT_EQ(row_diff(60), 0.0);
+  EXPECT_GT(row_diff(0), 1e-3);
+  EXPECT_GT(row_diff(120), 1e-3);
 }
 
 }  // namespace

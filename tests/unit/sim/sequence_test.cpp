@@ -18,7 +18,7 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path tempDir(const std::string& name) {
-  const fs::path p = fs::path(testing::TempDir()) / name;
+  fs::path p = fs::path(testing::TempDir()) / name;
   fs::remove_all(p);
   return p;
 }
