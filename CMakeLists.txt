@@ -60,3 +60,6 @@ if(LUMASLAM_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
 endif()
+
+# Install rules and the .deb (cpack -G DEB); docs/DEPLOYMENT.md.
+include(Packaging)

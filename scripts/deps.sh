@@ -7,7 +7,9 @@
 #   scripts/deps.sh --cross          host tools of the aarch64 cross build (cross compiler, qemu,
 #                                    apt/dpkg for scripts/sysroot.sh); the target's libraries
 #                                    come from the arm64 sysroot, never from the host
-#   scripts/deps.sh [--cross] --check  only report; exit 1 if anything is missing
+#   scripts/deps.sh --deploy         tools of scripts/deploy_check.sh (systemd-analyze, lintian,
+#                                    dpkg-shlibdeps, debootstrap for the install-test root)
+#   scripts/deps.sh [--cross|--deploy] --check  only report; exit 1 if anything is missing
 #   scripts/deps.sh --libraries      print the library -dev packages, one a line (no check)
 set -euo pipefail
 
@@ -36,16 +38,30 @@ CROSS_PACKAGES=(
   apt dpkg debian-archive-keyring ca-certificates
 )
 
-check_only=0 cross=0
+# Tools of the packaging and deployment checks (scripts/deploy_check.sh): systemd-analyze
+# (verify, security --offline; no running systemd needed), systemd-nspawn (the units under
+# a real systemd in a container of the install-test root), lintian, dpkg-shlibdeps (CPack's
+# Depends), file (CPack runs it on the installed files), debootstrap (the fresh Debian 12 root
+# of the install test), util-linux (unshare, setpriv, prlimit), shellcheck (maintainer
+# scripts), python3 (prctl(PR_SET_MDWE) for the MemoryDenyWriteExecute check).
+DEPLOY_PACKAGES=(
+  systemd systemd-container lintian dpkg-dev file debootstrap util-linux shellcheck python3
+  debian-archive-keyring ca-certificates
+)
+
+check_only=0 cross=0 deploy=0
 for a in "$@"; do
   case "$a" in
     --check) check_only=1 ;;
     --cross) cross=1 ;;
+    --deploy) deploy=1 ;;
     --libraries) printf '%s\n' "${LIBRARIES[@]}"; exit 0 ;;
-    *) echo "usage: $0 [--cross] [--check] | --libraries" >&2; exit 2 ;;
+    *) echo "usage: $0 [--cross|--deploy] [--check] | --libraries" >&2; exit 2 ;;
   esac
 done
+[[ $cross -eq 1 && $deploy -eq 1 ]] && { echo "$0: give --cross or --deploy, not both" >&2; exit 2; }
 [[ $cross -eq 1 ]] && PACKAGES=("${CROSS_PACKAGES[@]}")
+[[ $deploy -eq 1 ]] && PACKAGES=("${DEPLOY_PACKAGES[@]}")
 
 missing=()
 for p in "${PACKAGES[@]}"; do

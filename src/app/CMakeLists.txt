@@ -15,3 +15,4 @@ target_compile_definitions(lumaslam_app PRIVATE LUMASLAM_VERSION="${PROJECT_VERS
 add_executable(lumaslam main.cpp)
 target_link_libraries(lumaslam PRIVATE lumaslam_app lumaslam_alloc_counter CLI11::CLI11 spdlog::spdlog)
 target_compile_definitions(lumaslam PRIVATE LUMASLAM_VERSION="${PROJECT_VERSION}")
+install(TARGETS lumaslam RUNTIME DESTINATION bin)
