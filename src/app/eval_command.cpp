@@ -19,11 +19,6 @@ namespace {
 
 using nlohmann::json;
 
-int fail(const Error& e) {
-  spdlog::error("{}", e.message);
-  return exitCode(e);
-}
-
 json optionalJson(const std::optional<double>& v) {
   return v ? json(*v) : json(nullptr);
 }

@@ -31,11 +31,6 @@ namespace {
 
 using nlohmann::json;
 
-int fail(const Error& e) {
-  spdlog::error("{}", e.message);
-  return exitCode(e);
-}
-
 std::int64_t peakRssKib() {
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);

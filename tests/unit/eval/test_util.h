@@ -55,12 +55,3 @@ using io::test::TempDir;
 using io::test::writeText;
 
 }  // namespace lumaslam::eval::test
-
-// Skips (never passes) a test whose real data is not there.
-#define LUMASLAM_REQUIRE_SHARED_FILE(path)                                     \
-  do {                                                                         \
-    if (!std::filesystem::exists(path)) {                                      \
-      GTEST_SKIP() << "shared test data not found: " << (path)                 \
-                   << " (expected /work/shared/data next to the source tree)"; \
-    }                                                                          \
-  } while (false)
