@@ -25,14 +25,8 @@ export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}"
 export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
 export CCACHE_MAXSIZE="${CCACHE_MAXSIZE:-5G}"
 
-start=$(date +%s) last=$(date +%s)
-times=()
-step() {
-  local now; now=$(date +%s)
-  [[ -n "${current:-}" ]] && times+=("$(printf '%5ss  %s' "$((now - last))" "$current")")
-  last=$now current="$*"
-  printf '\n=== [%4ss] %s\n' "$((now - start))" "$*"
-}
+# shellcheck source=lib/steps.sh
+source "$(dirname "$0")/lib/steps.sh"
 
 step "cross host tools (scripts/deps.sh --cross)"
 bash scripts/deps.sh --cross
@@ -68,5 +62,4 @@ if [[ $tests -eq 1 ]]; then
   ctest --preset aarch64
 fi
 step "cross build passed"
-printf '%s\n' "${times[@]}"
-printf '%5ss  total\n' "$(( $(date +%s) - start ))"
+steps_summary

@@ -395,14 +395,8 @@ work=$src/build/deploy-check
 rm -rf "$work"
 mkdir -p "$work"
 
-start=$(date +%s) last=$(date +%s)
-times=()
-step() {
-  local now; now=$(date +%s)
-  [[ -n "${current:-}" ]] && times+=("$(printf '%5ss  %s' "$((now - last))" "$current")")
-  last=$now current="$*"
-  printf '\n=== [%4ss] %s\n' "$((now - start))" "$*"
-}
+# shellcheck source=lib/steps.sh
+source "$(dirname "$0")/lib/steps.sh"
 
 
 # ---- 1 -----------------------------------------------------------------------------------------
@@ -647,5 +641,4 @@ if [[ $arm64 -eq 1 ]]; then
 fi
 
 step "deploy checks passed"
-printf '%s\n' "${times[@]}"
-printf '%5ss  total\n' "$(( $(date +%s) - start ))"
+steps_summary

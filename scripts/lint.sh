@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # lint.sh format        check clang-format (exit 1 and list files that differ)
 # lint.sh fix           reformat in place
-# lint.sh tidy BUILD    clang-tidy (.clang-tidy, warnings are errors) with BUILD/compile_commands.json
+# lint.sh tidy BUILD    clang-tidy (.clang-tidy, warnings are errors) with BUILD/compile_commands.json;
+#                       files whose analysed input is unchanged since a clean run are skipped
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mapfile -t files < <(git ls-files --cached --others --exclude-standard -- '*.h' '*.hpp' '*.cpp' | grep -v '^build/')
@@ -25,11 +26,13 @@ case "${1:-}" in
   tidy)
     build="${2:?usage: lint.sh tidy BUILD_DIR}"
     mapfile -t srcs < <(printf '%s\n' "${files[@]}" | grep '\.cpp$' | grep -E '^(src|drivers|tests|bench)/')
-    run-clang-tidy -quiet -p "$build" -j 2 "${srcs[@]/#/$PWD/}" >"$build/clang-tidy.log" 2>&1 || {
-      grep -E 'warning:|error:' "$build/clang-tidy.log" | sort -u | head -50 >&2
+    # Only files whose preprocessed input changed since their last clean run (scripts/lib/tidy_cache.py).
+    python3 scripts/lib/tidy_cache.py "$build" "$PWD" "${srcs[@]}" >"$build/clang-tidy.log" 2>&1 || {
+      grep -E 'warning:|error:|not in ' "$build/clang-tidy.log" | sort -u | head -50 >&2
       echo "clang-tidy: failed (full log: $build/clang-tidy.log)" >&2
       exit 1
     }
+    head -1 "$build/clang-tidy.log"
     echo "clang-tidy: ${#srcs[@]} files clean"
     ;;
   *)
