@@ -45,6 +45,7 @@ pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)  # sd_notify (
 add_subdirectory(src/core)
 add_subdirectory(src/io)
 add_subdirectory(src/photometric)
+add_subdirectory(src/slam)
 add_subdirectory(src/sim)
 add_subdirectory(src/eval)
 add_subdirectory(src/pipeline)

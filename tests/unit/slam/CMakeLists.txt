@@ -1,0 +1,12 @@
+# Unit tests of src/slam (the ORB front end). OpenCV is used here only to draw and warp test
+# images and as a comparison, never by the library.
+lumaslam_add_test(slam_orb_test SOURCES orb_test.cpp
+                  DEPS lumaslam_features OpenCV::core OpenCV::imgproc LABELS unit)
+lumaslam_add_test(slam_matcher_test SOURCES matcher_test.cpp
+                  DEPS lumaslam_features OpenCV::core OpenCV::imgproc LABELS unit)
+lumaslam_add_test(slam_tracker_test SOURCES tracker_test.cpp
+                  DEPS lumaslam_features lumaslam_sim OpenCV::core OpenCV::imgproc LABELS unit)
+# Its own binary: it replaces the process allocator (pipeline/alloc_counter.h).
+lumaslam_add_test(slam_features_alloc_test SOURCES alloc_test.cpp
+                  DEPS lumaslam_features lumaslam_pipeline lumaslam_alloc_counter OpenCV::core
+                       OpenCV::imgproc LABELS unit)
