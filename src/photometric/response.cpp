@@ -31,8 +31,21 @@ std::array<double, 256> invertSampled(const std::vector<double>& xs,
 
 }  // namespace
 
-Result<EmorModel> parseEmor(const std::string& text, const std::string& name) {
-  EmorModel model;
+namespace {
+
+// The three sections of an EMoR-style file: samples, mean curve and basis functions.
+struct BasisSections {
+  std::vector<double> samples;
+  std::vector<double> mean;
+  std::vector<std::vector<double>> basis;
+};
+
+// Parses "KEY =" sections of whitespace-separated numbers: sample_key, mean_key, and any
+// number of basis_prefix + "n)" sections, all of the same length.
+Result<BasisSections> parseBasisFile(const std::string& text, const std::string& name,
+                                     const std::string& sample_key, const std::string& mean_key,
+                                     const std::string& basis_prefix) {
+  BasisSections out;
   std::vector<double>* current = nullptr;
   std::istringstream in(text);
   std::string token;
@@ -43,13 +56,13 @@ Result<EmorModel> parseEmor(const std::string& text, const std::string& name) {
     const auto eq = line.find('=');
     if (eq != std::string::npos) {
       const std::string key = line.substr(0, line.find_first_of(" =\t"));
-      if (key == "E") {
-        current = &model.e;
-      } else if (key == "f0") {
-        current = &model.f0;
-      } else if (key.rfind("h(", 0) == 0) {
-        model.h.emplace_back();
-        current = &model.h.back();
+      if (key == sample_key) {
+        current = &out.samples;
+      } else if (key == mean_key) {
+        current = &out.mean;
+      } else if (key.rfind(basis_prefix, 0) == 0) {
+        out.basis.emplace_back();
+        current = &out.basis.back();
       } else {
         return inputError(fmt::format("{}:{}: unknown section '{}'", name, line_count, key));
       }
@@ -71,30 +84,67 @@ Result<EmorModel> parseEmor(const std::string& text, const std::string& name) {
       current->push_back(v);
     }
   }
-  const std::size_t n = model.e.size();
+  const std::size_t n = out.samples.size();
   if (n < 16) {
-    return inputError(fmt::format("{}: no 'E =' section with samples", name));
+    return inputError(fmt::format("{}: no '{} =' section with samples", name, sample_key));
   }
-  if (model.f0.size() != n) {
-    return inputError(fmt::format("{}: f0 has {} samples, E has {}", name, model.f0.size(), n));
+  if (out.mean.size() != n) {
+    return inputError(fmt::format("{}: {} has {} samples, {} has {}", name, mean_key,
+                                  out.mean.size(), sample_key, n));
   }
-  for (std::size_t k = 0; k < model.h.size(); ++k) {
-    if (model.h[k].size() != n) {
-      return inputError(
-          fmt::format("{}: h({}) has {} samples, E has {}", name, k + 1, model.h[k].size(), n));
+  for (std::size_t k = 0; k < out.basis.size(); ++k) {
+    if (out.basis[k].size() != n) {
+      return inputError(fmt::format("{}: {}{}) has {} samples, {} has {}", name, basis_prefix,
+                                    k + 1, out.basis[k].size(), sample_key, n));
     }
   }
-  return model;
+  return out;
 }
 
-Result<EmorModel> readEmor(const std::string& path) {
+Result<std::string> readText(const std::string& path, const char* what) {
   std::ifstream f(path, std::ios::binary);
   if (!f) {
-    return inputError(path + ": cannot open the EMoR model");
+    return inputError(fmt::format("{}: cannot open the {}", path, what));
   }
   std::ostringstream ss;
   ss << f.rdbuf();
-  return parseEmor(ss.str(), path);
+  return std::move(ss).str();
+}
+
+}  // namespace
+
+Result<EmorModel> parseEmor(const std::string& text, const std::string& name) {
+  auto sections = parseBasisFile(text, name, "E", "f0", "h(");
+  if (!sections) {
+    return tl::unexpected(sections.error());
+  }
+  return EmorModel{std::move(sections->samples), std::move(sections->mean),
+                   std::move(sections->basis)};
+}
+
+Result<EmorModel> readEmor(const std::string& path) {
+  auto text = readText(path, "EMoR model");
+  if (!text) {
+    return tl::unexpected(text.error());
+  }
+  return parseEmor(*text, path);
+}
+
+Result<InvEmorModel> parseInvEmor(const std::string& text, const std::string& name) {
+  auto sections = parseBasisFile(text, name, "B", "g0", "hinv(");
+  if (!sections) {
+    return tl::unexpected(sections.error());
+  }
+  return InvEmorModel{std::move(sections->samples), std::move(sections->mean),
+                      std::move(sections->basis)};
+}
+
+Result<InvEmorModel> readInvEmor(const std::string& path) {
+  auto text = readText(path, "inverse EMoR model");
+  if (!text) {
+    return tl::unexpected(text.error());
+  }
+  return parseInvEmor(*text, path);
 }
 
 Response::Response() {

@@ -36,6 +36,19 @@ struct EmorModel {
 Result<EmorModel> parseEmor(const std::string& text, const std::string& name);
 Result<EmorModel> readEmor(const std::string& path);
 
+// The inverse EMoR model (invemor.txt): g = g0 + sum c_n hinv_n sampled at B, the normalised
+// pixel values (1024 samples in [0, 1]). What the calibration fits: it is linear in c and
+// g(M1) = k g(M2) is linear in g.
+struct InvEmorModel {
+  std::vector<double> b;                  // 1024 samples of M / 255 in [0, 1]
+  std::vector<double> g0;                 // mean inverse response at b
+  std::vector<std::vector<double>> hinv;  // basis functions at b (25 in the original file)
+};
+
+// Reads invemor.txt ("B =", "g0 =", "hinv(1)=" ... sections); same parser as parseEmor.
+Result<InvEmorModel> parseInvEmor(const std::string& text, const std::string& name);
+Result<InvEmorModel> readInvEmor(const std::string& path);
+
 class Response {
  public:
   // Identity (linear camera).

@@ -17,6 +17,7 @@
 
 #include "io/atomic_file.h"
 #include "io/camera_file.h"
+#include "io/data_dir.h"
 #include "io/photometric_files.h"
 #include "io/trajectory.h"
 #include "sim/rng.h"
@@ -32,18 +33,6 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 using Mode = ExposureConfig::Mode;
-
-std::string findDataDir(const std::string& configured) {
-  if (!configured.empty()) {
-    return configured;
-  }
-  // Read once at start-up, before any thread exists.
-  // NOLINTNEXTLINE(concurrency-mt-unsafe)
-  if (const char* env = std::getenv("LUMASLAM_DATA_DIR"); env != nullptr && *env != '\0') {
-    return env;
-  }
-  return LUMASLAM_DEFAULT_DATA_DIR;
-}
 
 // A random physical vignette with the corner at [lo, hi] of the centre.
 photometric::VignetteModel drawVignette(Rng& rng, double lo, double hi) {
@@ -175,7 +164,7 @@ Result<std::unique_ptr<Simulator>> Simulator::create(const SimConfig& config) {
       f, f, 0.5 * (config.width - 1), 0.5 * (config.height - 1), config.width, config.height};
 
   // Response.
-  const std::string data_dir = findDataDir(config.data_dir);
+  const std::string data_dir = io::sharedDataDir(config.data_dir);
   const std::string emor_path = data_dir.empty() ? "" : data_dir + "/emor/emor.txt";
   const bool want_emor = config.response == "emor" ||
                          (config.response == "auto" && !emor_path.empty() && fs::exists(emor_path));

@@ -1,0 +1,97 @@
+#pragma once
+// From a frame pair's feature matches to photometric samples (DESIGN.md §4, as OSPC does):
+//   1. drop matches whose patch leaves either image (border);
+//   2. drop displacement outliers, |d| > mean + sigma_factor x sigma over the pair's matches;
+//   3. keep the dominant motion per image block: per block (of frame 1), a histogram of
+//      displacement angles; matches further than angle_tolerance from the block's modal
+//      direction are dropped (blocks with too few moving matches, and matches that barely move,
+//      are left alone: their direction is noise);
+//   3b. (refine) align frame 2's position to frame 1's patch by Lucas-Kanade (see the options);
+//   4. sample a patch around both keypoints (bilinear at the sub-pixel positions); a patch with
+//      any pixel <= black_level or >= saturation_level in either image is dropped;
+//   5. a patch whose mean intensity order contradicts the exposure ratio (k > 1 but M1 < M2 -
+//      order_noise, or the reverse) is dropped — only where the vignette cannot explain it
+//      (|R1 - R2| <= order_max_radial_change) and k differs from 1 by more than
+//      order_min_ratio_step;
+//   6. one PixelPair per patch pixel, radii from the RadiusMap, into the caller's span.
+//
+// Thread-safety: pure function; the workspace belongs to the caller.
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "core/image.h"
+#include "photometric/samples.h"
+#include "photometric/vignette.h"
+
+namespace lumaslam::photometric {
+
+// One feature match: keypoint (x1, y1) in frame 1, (x2, y2) in frame 2, in pixels.
+struct KeypointMatch {
+  float x1 = 0.0F;
+  float y1 = 0.0F;
+  float x2 = 0.0F;
+  float y2 = 0.0F;
+};
+
+struct CorrespondenceOptions {
+  int patch_radius = 1;       // patch is (2r + 1)^2: 1 -> 3x3, 2 -> 5x5
+  double sigma_factor = 2.0;  // displacement outliers beyond mean + factor x sigma
+  int blocks_x = 4;           // block grid for the motion-direction test
+  int blocks_y = 4;
+  int angle_bins = 36;
+  double angle_tolerance_deg = 30.0;
+  double min_motion_px = 1.0;             // slower matches skip the direction test
+  std::size_t min_block_matches = 4;      // moving matches a block needs for the direction test
+  int black_level = 3;                    // pixel <= this is black
+  int saturation_level = 252;             // pixel >= this is saturated
+  double order_noise = 2.0;               // grey levels of slack for the intensity-order test
+  double order_min_ratio_step = 0.02;     // test only when |k - 1| exceeds this
+  double order_max_radial_change = 0.05;  // ... and the vignette nearly cancels
+  // Sub-pixel refinement of the frame-2 position before sampling: a feature is located to about
+  // a pixel of its pyramid level only, and a patch sampled a fraction of a pixel off on a corner's
+  // gradients differs by tens of grey levels. Lucas-Kanade on a (2 refine_radius + 1)^2 window,
+  // translation + affine brightness (a M1 + b: the exposure change), refine_iterations
+  // Gauss-Newton steps; matches that move more than refine_max_shift px or whose aligned window
+  // keeps an RMS residual above refine_max_residual grey levels are dropped (refine_failures).
+  bool refine = true;
+  int refine_radius = 4;
+  int refine_iterations = 10;
+  double refine_max_shift = 3.0;
+  double refine_max_residual = 4.0;
+};
+
+// Counts per outcome; input == accepted + the rejections (refine_failures included).
+struct CorrespondenceStats {
+  std::size_t input = 0;
+  std::size_t border = 0;
+  std::size_t displacement_outliers = 0;
+  std::size_t direction_outliers = 0;
+  std::size_t black_or_saturated = 0;
+  std::size_t order_contradictions = 0;
+  std::size_t refine_failures = 0;
+  std::size_t out_of_capacity = 0;  // accepted but no room left in the output span
+  std::size_t accepted = 0;         // matches whose patch was written
+  std::size_t pairs_written = 0;    // PixelPairs written (accepted x patch size)
+};
+
+// Scratch reused across calls (grows to the largest match count, then no allocation).
+struct CorrespondenceWorkspace {
+  std::vector<std::uint8_t> state;
+  std::vector<float> displacement;
+  std::vector<float> angle;
+  std::vector<std::size_t> histogram;
+  std::vector<double> modal;
+};
+
+// k = e1 / e2 or NaN (then the order test is skipped). Writes into out[0, pairs_written).
+CorrespondenceStats filterCorrespondences(std::span<const KeypointMatch> matches,
+                                          ImageView<const std::uint8_t> image1,
+                                          ImageView<const std::uint8_t> image2, double k,
+                                          std::span<PixelPair> out,
+                                          const CorrespondenceOptions& options = {},
+                                          CorrespondenceWorkspace* workspace = nullptr);
+
+}  // namespace lumaslam::photometric

@@ -1,0 +1,114 @@
+#include "photometric/vignette_estimation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <Eigen/Core>
+#include <fmt/format.h>
+
+#include "photometric/detail/constrained_lsq.h"
+
+namespace lumaslam::photometric {
+
+Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Response& response,
+                                     const VignetteEstimationOptions& options) {
+  if (!(options.min_value < options.max_value) || options.irls_iterations < 1 ||
+      options.grid_points < 2 || !(options.min_corner > 0.0 && options.min_corner < 0.9)) {
+    return usageError("vignette estimation: bad options");
+  }
+  // Rows of the linear residual: a + A v, v = (v1, v2, v3), divided by (g1 + k g2) / 2.
+  std::vector<Eigen::RowVector4d> rows;
+  for (const PairSet& set : sets) {
+    if (!set.hasRatio()) {
+      continue;
+    }
+    for (const PixelPair& p : set.pairs) {
+      if (p.m1 < options.min_value || p.m1 > options.max_value || p.m2 < options.min_value ||
+          p.m2 > options.max_value ||
+          !(static_cast<double>(std::abs(p.r1 - p.r2)) >= options.min_radial_displacement)) {
+        continue;
+      }
+      const auto g1 = static_cast<double>(response.inverse(p.m1));
+      const auto g2 = static_cast<double>(response.inverse(p.m2));
+      const double kg2 = set.k * g2;
+      const double norm = 2.0 / (g1 + kg2);
+      const double s1 = static_cast<double>(p.r1) * static_cast<double>(p.r1);
+      const double s2 = static_cast<double>(p.r2) * static_cast<double>(p.r2);
+      // g1 (1 + v1 s2 + v2 s2^2 + v3 s2^3) - k g2 (1 + v1 s1 + v2 s1^2 + v3 s1^3)
+      rows.emplace_back(norm * (g1 - kg2), norm * (g1 * s2 - kg2 * s1),
+                        norm * (g1 * s2 * s2 - kg2 * s1 * s1),
+                        norm * (g1 * s2 * s2 * s2 - kg2 * s1 * s1 * s1));
+    }
+  }
+  if (rows.size() < std::max<std::size_t>(options.min_samples, 1)) {
+    return inputError(fmt::format(
+        "vignette estimation: {} usable samples (need {}): no pairs with a known exposure ratio, "
+        "radial displacement >= {} and unsaturated values",
+        rows.size(), options.min_samples, options.min_radial_displacement));
+  }
+  const auto n = static_cast<Eigen::Index>(rows.size());
+  Eigen::MatrixXd A(n, 3);
+  Eigen::VectorXd a(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const auto& row = rows[static_cast<std::size_t>(i)];
+    a[i] = row[0];
+    A.row(i) = row.tail<3>();
+  }
+  // Constraints C v <= d: V'(R) / (2R) = v1 + 2 v2 s + 3 v3 s^2 <= 0 for s = R^2 on a grid, and
+  // -(v1 + v2 + v3) <= 1 - min_corner (V(1) >= min_corner).
+  const int m = options.grid_points;
+  Eigen::MatrixXd C(m + 1, 3);
+  Eigen::VectorXd d(m + 1);
+  for (int i = 0; i < m; ++i) {
+    const double s = static_cast<double>(i) / (m - 1);
+    C.row(i) << 1.0, 2.0 * s, 3.0 * s * s;
+    d[i] = 0.0;
+  }
+  C.row(m) << -1.0, -1.0, -1.0;
+  d[m] = 1.0 - options.min_corner;
+  // Strictly feasible start: V = 1 - 0.01 R^2.
+  const Eigen::Vector3d start(-0.01, 0.0, 0.0);
+  Eigen::VectorXd v = start;
+  Eigen::VectorXd w = Eigen::VectorXd::Ones(n);
+  Eigen::VectorXd r(n);
+  for (int it = 0; it < options.irls_iterations; ++it) {
+    const Eigen::MatrixXd H = A.transpose() * w.asDiagonal() * A;
+    const Eigen::VectorXd f = A.transpose() * (w.asDiagonal() * a);
+    // Restart slightly inside: the previous optimum may sit on a constraint.
+    const Eigen::VectorXd x0 = 0.9 * v + 0.1 * start;
+    auto solved = detail::solveBarrierQp(H, f, C, d, x0);
+    if (!solved) {
+      return tl::unexpected(solved.error());
+    }
+    v = *solved;
+    r = a + A * v;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      w[i] = 1.0 / std::max(std::abs(r[i]), options.l1_epsilon);
+    }
+  }
+  VignetteModel model{v[0], v[1], v[2]};
+  // The grid bounds V' only at its points; blend towards the strictly physical start if needed.
+  for (const double alpha : {0.0, 1e-3, 1e-2, 1e-1, 1.0}) {
+    const Eigen::Vector3d blended = (1.0 - alpha) * v + alpha * start;
+    model = VignetteModel{blended[0], blended[1], blended[2]};
+    if (model.physical()) {
+      break;
+    }
+  }
+  VignetteFit fit{model, rows.size(), r.cwiseAbs().mean()};
+  return fit;
+}
+
+double vignetteRmse(const VignetteModel& a, const VignetteModel& b) {
+  constexpr int kSteps = 1000;
+  double s = 0.0;
+  for (int i = 0; i <= kSteps; ++i) {
+    const double x = static_cast<double>(i) / kSteps;
+    const double e = a(x) - b(x);
+    s += e * e;
+  }
+  return std::sqrt(s / (kSteps + 1));
+}
+
+}  // namespace lumaslam::photometric

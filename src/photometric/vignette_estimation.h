@@ -1,0 +1,49 @@
+#pragma once
+// Vignette V(R) = 1 + v1 R^2 + v2 R^4 + v3 R^6 from frame pairs with large radial displacement
+// (DESIGN.md §4, the paper's eq. 2): g(M1) / g(M2) = k V(R1) / V(R2) with g the current response
+// estimate. Multiplied out, g1 V(R2) - k g2 V(R1) = 0 is linear in (v1, v2, v3); each residual is
+// divided by (g1 + k g2) / 2 so that it is a relative error, and the fit is L1 by IRLS (weights
+// 1 / max(|r|, eps)), robust to the mismatches and specularities that survive filtering.
+//
+// The returned model is always physical (VignetteModel::physical(): positive, non-increasing on
+// [0, 1]): every IRLS step is a QP with V'(R) <= 0 on a dense grid of R and V(1) >= min_corner as
+// linear constraints (log barrier, strictly feasible iterates), and a final check pulls the
+// result towards a strictly physical model should the grid miss a violation between its points.
+//
+// Thread-safety: pure function.
+
+#include <cstddef>
+#include <span>
+
+#include "core/error.h"
+#include "photometric/response.h"
+#include "photometric/samples.h"
+#include "photometric/vignette.h"
+
+namespace lumaslam::photometric {
+
+struct VignetteEstimationOptions {
+  double min_radial_displacement = 0.05;  // |r1 - r2| of a usable sample
+  float min_value = 3.0F;                 // samples with M1 or M2 outside [min, max] dropped
+  float max_value = 252.0F;
+  int irls_iterations = 15;
+  double l1_epsilon = 1e-4;  // IRLS weight floor: 1 / max(|r|, eps)
+  double min_corner = 0.02;  // V(1) >= this
+  int grid_points = 256;     // R^2 grid for the monotonicity constraints
+  std::size_t min_samples = 100;
+};
+
+struct VignetteFit {
+  VignetteModel model;
+  std::size_t samples_used = 0;
+  double mean_abs_residual = 0.0;  // relative units
+};
+
+// Uses PairSets with a known ratio (hasRatio()); NaN-ratio sets are skipped.
+Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Response& response,
+                                     const VignetteEstimationOptions& options = {});
+
+// RMSE of V between two models over R in [0, 1] (uniform in R, 1001 points).
+double vignetteRmse(const VignetteModel& a, const VignetteModel& b);
+
+}  // namespace lumaslam::photometric

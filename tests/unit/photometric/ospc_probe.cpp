@@ -1,0 +1,290 @@
+// Diagnostic driver (not a test): renders a simulated sequence in memory, runs FeatureTracker +
+// OnlineCalibrator over it as `lumaslam calibrate` does (pass 1 estimates, pass 2 re-runs with the
+// final model for the exposure log) and prints the errors against the simulator's truth, plus
+// per-stage diagnostics of the stored samples (their intensity error against the truth, and the
+// estimators re-run on truth-corrected samples).
+//
+// usage: photometric_ospc_probe [preset] [seed] [frames] [width] [noise 0/1] [blur 0/1]
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "eval/photometric_metrics.h"
+#include "photometric/online_calibrator.h"
+#include "photometric/response.h"
+#include "photometric/response_estimation.h"
+#include "photometric/vignette_estimation.h"
+#include "sim/simulator.h"
+#include "slam/features/feature_tracker.h"
+
+namespace ph = lumaslam::photometric;
+using namespace lumaslam;
+
+int main(int argc, char** argv) {
+  const std::string preset = argc > 1 ? argv[1] : "autoexp";
+  const auto seed = static_cast<std::uint64_t>(argc > 2 ? std::atoi(argv[2]) : 1);
+  const int frames = argc > 3 ? std::atoi(argv[3]) : 600;
+  const int width = argc > 4 ? std::atoi(argv[4]) : 640;
+  const bool noise = argc > 5 ? std::atoi(argv[5]) != 0 : true;
+  const bool blur = argc > 6 ? std::atoi(argv[6]) != 0 : true;
+  const char* model_env = std::getenv("PROBE_MODEL");
+  auto cfg = sim::presetConfig(preset, seed);
+  if (!cfg) {
+    std::fprintf(stderr, "%s\n", cfg.error().message.c_str());
+    return 1;
+  }
+  cfg->frames = frames;
+  cfg->width = width;
+  cfg->height = width * 3 / 4;
+  cfg->data_dir = LUMASLAM_SHARED_DATA_DIR;
+  cfg->sensor.noise = noise;
+  cfg->render.motion_blur = blur;
+  if (!blur) {
+    cfg->render.line_time_s = 0.0;
+  }
+  sim::finalizeConfig(*cfg);
+  auto simr = sim::Simulator::create(*cfg);
+  if (!simr) {
+    std::fprintf(stderr, "%s\n", simr.error().message.c_str());
+    return 1;
+  }
+  sim::Simulator& s = **simr;
+  const int w = cfg->width;
+  const int h = cfg->height;
+  std::vector<ImageU8> images(static_cast<std::size_t>(frames));
+  std::vector<sim::FrameInfo> infos;
+  for (int i = 0; i < frames; ++i) {
+    infos.push_back(s.next(images[static_cast<std::size_t>(i)]));
+  }
+  {
+    std::vector<double> hist(9, 0.0);
+    for (const ImageU8& img : images) {
+      for (std::size_t i = 0; i < img.pixelCount(); ++i) {
+        const int v = img.data()[i];
+        hist[static_cast<std::size_t>(v >= 252 ? 8 : v / 32)] += 1.0;
+      }
+    }
+    std::printf("pixel hist %% /32 (last: >=252):");
+    for (double v : hist)
+      std::printf(" %.2f", 100.0 * v / (static_cast<double>(frames) * w * (w * 3 / 4)));
+    std::printf("\n");
+  }
+  auto basis = ph::readInvEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/invemor.txt");
+  ph::CalibratorConfig cc;
+  cc.width = w;
+  cc.height = h;
+  cc.max_tracks = 600;
+  if (model_env != nullptr && std::string(model_env) == "quadratic") {
+    cc.response.model = ph::ResponseModelKind::Quadratic;
+  }
+  if (const char* n = std::getenv("PROBE_N")) {
+    cc.response.emor_coefficients = std::atoi(n);
+  }
+  if (const char* n = std::getenv("PROBE_RIDGE")) {
+    cc.response.ridge = std::atof(n);
+  }
+  if (const char* n = std::getenv("PROBE_RES")) {
+    cc.correspondences.refine_max_residual = std::atof(n);
+  }
+  if (const char* n = std::getenv("PROBE_PATCH")) {
+    cc.correspondences.patch_radius = std::atoi(n);
+  }
+  if (const char* lvl = std::getenv("PROBE_LEVEL")) {
+    cc.max_feature_level = std::atoi(lvl);
+  }
+  const auto run = [&](const ph::CalibrationModel* start, ph::OnlineCalibrator& cal) {
+    features::TrackerConfig tc;
+    tc.orb.max_features = 600;
+    tc.max_tracks = 600;
+    features::FeatureTracker tracker;
+    if (auto r = tracker.configure(w, h, tc); !r) {
+      std::fprintf(stderr, "tracker: %s\n", r.error().message.c_str());
+      std::exit(1);
+    }
+    if (auto r = cal.configure(cc, basis ? std::optional<ph::InvEmorModel>(*basis) : std::nullopt);
+        !r) {
+      std::fprintf(stderr, "cal: %s\n", r.error().message.c_str());
+      std::exit(1);
+    }
+    if (start != nullptr) {
+      cal.load(*start);
+    }
+    ph::CalibrationFrame f;
+    f.reserve(w, h, 600);
+    for (int i = 0; i < frames; ++i) {
+      const ImageU8& img = images[static_cast<std::size_t>(i)];
+      auto tracks = tracker.track(img.view());
+      f.sequence = static_cast<std::uint64_t>(i);
+      f.t_s = infos[static_cast<std::size_t>(i)].t_s;
+      f.exposure_ms = infos[static_cast<std::size_t>(i)].exposure_ms;
+      f.exposure_known = true;
+      std::copy(img.data(), img.data() + img.pixelCount(), f.raw.data());
+      f.tracks.clear();
+      if (tracks) {
+        for (const auto& t : *tracks) {
+          f.tracks.push_back({t.track_id, t.x, t.y, t.level});
+        }
+      }
+      cal.process(f);
+    }
+  };
+  ph::OnlineCalibrator cal;
+  run(nullptr, cal);
+  const ph::Response& truth_g = s.response();
+  const ph::VignetteModel& truth_v = s.vignette();
+  const auto report = [&](const char* name, const ph::Response& g, const ph::VignetteModel& v) {
+    auto re = eval::responseErrors(g.pcalib(), truth_g.pcalib());
+    const ImageF32 ve = ph::vignetteImage(v, w, h);
+    const ImageF32 vt = ph::vignetteImage(truth_v, w, h);
+    auto vr = eval::vignetteRmsePct(ve.view(), vt.view());
+    std::printf("%-28s response %.2f %% (affine %.2f)  vignette %.2f %%  g/gt(255-norm):", name,
+                re ? re->rmse_pct : -1.0, re ? re->rmse_affine_pct : -1.0, vr ? *vr : -1.0);
+    for (int m = 16; m < 256; m += 24) {
+      std::printf(" %.3f", static_cast<double>(g.inverseTable()[m] / truth_g.inverseTable()[m]));
+    }
+    std::printf("\n");
+  };
+  const ph::CalibratorStats& st = cal.stats();
+  std::printf(
+      "state %s validated_at %lld estimates %llu fails %llu resp_pairs %llu vig_pairs %llu "
+      "median_val %.4f last_err '%s'\n",
+      ph::toString(cal.state()), static_cast<long long>(st.validated_at_frame),
+      static_cast<unsigned long long>(st.estimates),
+      static_cast<unsigned long long>(st.estimate_failures),
+      static_cast<unsigned long long>(st.response_pairs),
+      static_cast<unsigned long long>(st.vignette_pairs), st.median_validation_error,
+      st.last_error.c_str());
+  const auto& cs = st.correspondences;
+  std::printf("corr: in %zu border %zu disp %zu dir %zu clip %zu order %zu cap %zu acc %zu\n",
+              cs.input, cs.border, cs.displacement_outliers, cs.direction_outliers,
+              cs.black_or_saturated, cs.order_contradictions, cs.out_of_capacity, cs.accepted);
+  std::printf("refine failures %zu\n", cs.refine_failures);
+  report("estimate", cal.model().response, cal.model().vignette);
+
+  // Sample diagnostics: m2 measured vs the m2 the truth predicts from m1.
+  const auto tg = [&](double m) {
+    return static_cast<double>(truth_g.inverse(static_cast<float>(m)));
+  };
+  for (int which = 0; which < 2; ++which) {
+    const auto sets = which == 0 ? cal.responseSets() : cal.vignetteSets();
+    double sum = 0;
+    double sum2 = 0;
+    std::size_t n = 0;
+    std::vector<double> bins_sum(8, 0.0);
+    std::vector<double> bins_n(8, 0.0);
+    std::vector<std::vector<ph::PixelPair>> fixed(sets.size());
+    std::vector<std::vector<ph::PixelPair>> novig(sets.size());
+    std::vector<ph::PairSet> novig_sets(sets.size());
+    std::vector<int> khist(12, 0);
+    std::vector<int> mhist(8, 0);
+    std::vector<ph::PairSet> fixed_sets(sets.size());
+    for (std::size_t i = 0; i < sets.size(); ++i) {
+      for (const ph::PixelPair& p : sets[i].pairs) {
+        const double g2 = tg(p.m1) * truth_v(p.r2) / (sets[i].k * truth_v(p.r1));
+        const double m2p = static_cast<double>(truth_g.forward(static_cast<float>(g2)));
+        const double e = static_cast<double>(p.m2) - m2p;
+        if (p.m1 > 5 && p.m1 < 250 && m2p > 5 && m2p < 250) {
+          sum += e;
+          sum2 += e * e;
+          ++n;
+          const auto b = static_cast<std::size_t>(std::min(m2p / 32.0, 7.0));
+          bins_sum[b] += e;
+          bins_n[b] += 1;
+          ++mhist[static_cast<std::size_t>(p.m1 / 32.0F)];
+        }
+        ph::PixelPair q = p;
+        q.m2 = static_cast<float>(m2p);
+        fixed[i].push_back(q);
+        q.m2 = truth_g.forward(static_cast<float>(tg(p.m1) / sets[i].k));
+        novig[i].push_back(q);
+      }
+      fixed_sets[i] = sets[i];
+      fixed_sets[i].pairs = fixed[i];
+      novig_sets[i] = sets[i];
+      novig_sets[i].pairs = novig[i];
+      ++khist[static_cast<std::size_t>(
+          std::clamp(static_cast<int>(std::abs(std::log(sets[i].k)) / 0.05), 0, 11))];
+    }
+    std::printf("%s sets %zu samples %zu: m2 error mean %.3f rms %.3f; by m2/32:",
+                which == 0 ? "resp" : "vig", sets.size(), n, n ? sum / n : 0.0,
+                n ? std::sqrt(sum2 / n) : 0.0);
+    for (int b = 0; b < 8; ++b) {
+      std::printf(" %.2f", bins_n[b] > 0 ? bins_sum[b] / bins_n[b] : 0.0);
+    }
+    std::printf("\n");
+    if (which == 0) {
+      auto fit = ph::estimateResponse(fixed_sets, cc.response, basis ? &*basis : nullptr);
+      if (fit) {
+        report("resp fit on truth m2", fit->response, truth_v);
+      }
+      std::printf("m1 hist /32:");
+      for (int b : mhist)
+        std::printf(" %d", b);
+      std::printf("\n|log k| hist /0.05:");
+      for (int b : khist)
+        std::printf(" %d", b);
+      std::printf("\n");
+      auto fwd = ph::readEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt");
+      if (fwd) {
+        auto f1 = ph::estimateForwardEmorResponse(novig_sets, *fwd, cc.response);
+        if (f1)
+          report("FWD fit truth m2, no vig", f1->response, truth_v);
+        else
+          std::printf("fwd fail %s\n", f1.error().message.c_str());
+        auto f2 = ph::estimateForwardEmorResponse(sets, *fwd, cc.response);
+        if (f2)
+          report("FWD fit stored sets", f2->response, truth_v);
+      }
+      auto fit3 = ph::estimateResponse(novig_sets, cc.response, basis ? &*basis : nullptr);
+      if (fit3) {
+        report("resp fit truth m2, no vig", fit3->response, truth_v);
+      }
+      auto fit2 = ph::estimateResponse(sets, cc.response, basis ? &*basis : nullptr);
+      if (fit2) {
+        report("resp fit on stored sets", fit2->response, truth_v);
+      }
+    } else {
+      auto v = ph::estimateVignette(fixed_sets, truth_g, cc.vignette);
+      if (v) {
+        report("vig fit truth m2, true g", truth_g, v->model);
+      }
+      auto v2 = ph::estimateVignette(sets, truth_g, cc.vignette);
+      if (v2) {
+        report("vig fit stored, true g", truth_g, v2->model);
+      }
+    }
+  }
+  // Pass 2: exposures with the final model.
+  ph::OnlineCalibrator check;
+  run(&cal.model(), check);
+  const auto rec = check.exposures();
+  std::vector<double> log_e(rec.size(), 0.0);
+  for (std::size_t i = 1; i < rec.size(); ++i) {
+    const double step =
+        std::isfinite(rec[i].log_ratio_to_previous)
+            ? rec[i].log_ratio_to_previous
+            : std::log(rec[i].exposure_ms_metadata / rec[i - 1].exposure_ms_metadata);
+    log_e[i] = log_e[i - 1] + step;
+  }
+  std::vector<double> est;
+  std::vector<double> tru;
+  double step_err2 = 0;
+  for (std::size_t i = 0; i < rec.size(); ++i) {
+    est.push_back(std::exp(log_e[i]));
+    tru.push_back(infos[i].exposure_ms);
+    if (i > 0) {
+      const double t = std::log(infos[i].exposure_ms / infos[i - 1].exposure_ms);
+      const double d =
+          (std::isfinite(rec[i].log_ratio_to_previous) ? rec[i].log_ratio_to_previous : t) - t;
+      step_err2 += d * d;
+    }
+  }
+  auto ee = eval::exposureErrors(est, tru);
+  std::printf("exposure RMSE %.2f %% max %.2f %%, per-step log error rms %.4f %%\n",
+              ee ? ee->rmse_pct : -1.0, ee ? ee->max_pct : -1.0,
+              100.0 * std::sqrt(step_err2 / static_cast<double>(rec.size() - 1)));
+  return 0;
+}

@@ -1,0 +1,101 @@
+// Vignette estimator on synthetic pairs with large radial displacement: accuracy (RMSE of V over
+// R in [0, 1] <= 1 %), a physical model on any input, errors on degenerate input.
+#include "photometric/vignette_estimation.h"
+
+#include <gtest/gtest.h>
+
+#include "synthetic.h"
+
+namespace lumaslam::photometric {
+namespace {
+
+using test::makePairs;
+using test::SyntheticOptions;
+
+SyntheticOptions vignettePairs(std::uint64_t seed) {
+  SyntheticOptions o;
+  o.seed = seed;
+  o.independent_radii = true;
+  o.min_log_ratio = 0.0;  // any exposure ratio, including 1
+  o.max_log_ratio = 0.5;
+  return o;
+}
+
+TEST(VignetteEstimation, RecoversPhysicalVignettesWithTheTrueResponse) {
+  const std::vector<VignetteModel> truths = {
+      {-0.3, 0.0, 0.0}, {-0.5, 0.1, -0.05}, {-0.8, 0.3, -0.1}, {-0.1, -0.2, 0.05}};
+  const Response response = Response::builtin();
+  for (std::size_t t = 0; t < truths.size(); ++t) {
+    ASSERT_TRUE(truths[t].physical()) << t;
+    const auto data = makePairs(response, truths[t], vignettePairs(10 + t));
+    auto fit = estimateVignette(data.sets, response);
+    ASSERT_TRUE(fit) << fit.error().message;
+    EXPECT_TRUE(fit->model.physical());
+    const double rmse = vignetteRmse(fit->model, truths[t]);
+    std::printf("vignette %zu: RMSE %.3f %% (v = %.3f %.3f %.3f)\n", t, 100.0 * rmse, fit->model.v1,
+                fit->model.v2, fit->model.v3);
+    EXPECT_LE(rmse, 0.01) << "truth " << t;
+  }
+}
+
+TEST(VignetteEstimation, NoVignetteGivesAFlatModel) {
+  const Response response = Response::builtin();
+  const auto data = makePairs(response, VignetteModel{}, vignettePairs(3));
+  auto fit = estimateVignette(data.sets, response);
+  ASSERT_TRUE(fit) << fit.error().message;
+  EXPECT_TRUE(fit->model.physical());
+  EXPECT_LE(vignetteRmse(fit->model, VignetteModel{}), 0.01);
+}
+
+TEST(VignetteEstimation, AlwaysPhysicalOnAdversarialInput) {
+  const Response response = Response::builtin();
+  // A brightening "vignette" in the data, heavy outliers, pure garbage: still physical.
+  const auto brightening = makePairs(response, VignetteModel{0.4, 0.0, 0.0}, vignettePairs(4));
+  SyntheticOptions noisy = vignettePairs(5);
+  noisy.outlier_fraction = 0.3;
+  noisy.noise = 4.0;
+  const auto outliers = makePairs(response, VignetteModel{-0.4, 0.0, 0.0}, noisy);
+  sim::Rng rng(6);
+  std::vector<PixelPair> garbage(500);
+  for (auto& p : garbage) {
+    p = {static_cast<float>(rng.below(256)), static_cast<float>(rng.below(256)),
+         static_cast<float>(rng.uniform()), static_cast<float>(rng.uniform())};
+  }
+  const std::vector<PairSet> garbage_sets = {PairSet{0, 1, 1.3, garbage}};
+  for (const auto* sets : {&brightening.sets, &outliers.sets, &garbage_sets}) {
+    auto fit = estimateVignette(*sets, response);
+    ASSERT_TRUE(fit) << fit.error().message;
+    EXPECT_TRUE(fit->model.physical())
+        << fit->model.v1 << " " << fit->model.v2 << " " << fit->model.v3;
+  }
+  // A few outliers are absorbed by the L1 fit (to 1.5 %: measured 1.3 % with 2 % garbage).
+  SyntheticOptions some = vignettePairs(7);
+  some.outlier_fraction = 0.02;
+  const auto data = makePairs(response, VignetteModel{-0.4, 0.0, 0.0}, some);
+  auto fit = estimateVignette(data.sets, response);
+  ASSERT_TRUE(fit);
+  EXPECT_LE(vignetteRmse(fit->model, VignetteModel{-0.4, 0.0, 0.0}), 0.015);
+}
+
+TEST(VignetteEstimation, DegenerateInputIsAnError) {
+  const Response response = Response::builtin();
+  auto none = estimateVignette({}, response);
+  ASSERT_FALSE(none);
+  EXPECT_EQ(none.error().kind, ErrorKind::Input);
+  // No radial displacement: the vignette cancels, nothing to fit.
+  SyntheticOptions still;
+  still.radial_jitter = 0.0;
+  const auto data = makePairs(response, VignetteModel{-0.3, 0, 0}, still);
+  auto fit = estimateVignette(data.sets, response);
+  ASSERT_FALSE(fit);
+  EXPECT_NE(fit.error().message.find("radial displacement"), std::string::npos);
+  // Unknown exposure ratios.
+  auto unknown = makePairs(response, VignetteModel{-0.3, 0, 0}, vignettePairs(8));
+  for (auto& s : unknown.sets) {
+    s.k = std::nan("");
+  }
+  EXPECT_FALSE(estimateVignette(unknown.sets, response));
+}
+
+}  // namespace
+}  // namespace lumaslam::photometric
