@@ -21,9 +21,27 @@ threads:
   source:      { cpu: -1, policy: fifo, priority: 45, stack_kib: 256 }
   photometric: { cpu: -1, policy: fifo, priority: 40, stack_kib: 256 }
   tracking:    { cpu: -1, policy: fifo, priority: 35, stack_kib: 1024 }
+  calibration: { cpu: -1, policy: other, priority: 0, stack_kib: 1024 }  # off the frame path
 
+# Photometric correction (DESIGN.md §4; docs/CALIBRATION.md): I' = g[M] * invV(x) / e.
 photometric:
-  mode: auto              # auto: file when the dataset has pcalib.txt/vignette.png, else off; file; off
+  mode: auto              # auto: file when the dataset has pcalib.txt/vignette.png, else off;
+                          # file; off; online: inline calibration (OSPC) from the stream
+  normalize_exposure: true  # divide by the exposure (relative to the first frame's)
+  # The inline calibration (mode online, and `lumaslam calibrate`):
+  until_validated: estimate # frames before validation: estimate (best so far) or uncorrected
+  response_model: auto    # auto: emor when emor/invemor.txt is found (LUMASLAM_DATA_DIR), else
+                          # quadratic (the paper's closed form); emor; quadratic
+  emor_coefficients: 5    # EMoR basis functions (1..25)
+  validation_threshold: 0.01  # a pair is good when its re-predicted exposure ratio is within 1 %
+  validation_pairs: 30    # good pairs in a row that freeze and bake the calibration
+  failure_median: 0.03    # median error over the recent pairs that re-opens a frozen calibration
+  history_frames: 36      # frames kept by the calibrator (raw image + tracks; memory bound)
+  vignette_gap: 30        # frames between the two frames of a vignette pair (< history_frames)
+  estimate_every: 10      # frames between re-estimations until validated
+  max_features: 600       # ORB features tracked per frame for the correspondences
+  persist: true           # save the validated calibration in <out>/photometric and start from
+                          # it next time (re-checked against the first frames)
 
 player:
   realtime: false         # pace dataset playback at the recorded frame rate (drops instead of lagging)

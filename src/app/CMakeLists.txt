@@ -5,7 +5,7 @@ configure_file(default_config.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/app/def
 
 lumaslam_add_library(lumaslam_app
   SOURCES config.cpp source_spec.cpp run_command.cpp sim_command.cpp eval_command.cpp
-          service_notifier.cpp
+          service_notifier.cpp calibration_files.cpp calibrate_command.cpp
   DEPS lumaslam_core lumaslam_io lumaslam_eval lumaslam_sim lumaslam_pipeline
        lumaslam_pipeline_player yaml-cpp fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json
        CLI11::CLI11 PkgConfig::LIBSYSTEMD)

@@ -229,6 +229,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     readThread(s.child("source"), &cfg.threads.source);
     readThread(s.child("photometric"), &cfg.threads.photometric);
     readThread(s.child("tracking"), &cfg.threads.tracking);
+    readThread(s.child("calibration"), &cfg.threads.calibration);
     s.rejectUnknown();
   }
   {
@@ -239,6 +240,23 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
                                {"off", PhotometricMode::Off},
                                {"online", PhotometricMode::Online}},
                               &cfg.photometric_mode);
+    AppConfig::Calibration& c = cfg.calibration;
+    s.boolean("normalize_exposure", &c.normalize_exposure);
+    bool uncorrected = !c.publish_estimates;
+    s.choice<bool>("until_validated", {{"estimate", false}, {"uncorrected", true}}, &uncorrected);
+    c.publish_estimates = !uncorrected;
+    s.choice<std::string>("response_model",
+                          {{"auto", "auto"}, {"emor", "emor"}, {"quadratic", "quadratic"}},
+                          &c.response_model);
+    s.integer("emor_coefficients", 1, 25, &c.emor_coefficients);
+    s.real("validation_threshold", 1e-4, 0.5, &c.validation_threshold);
+    s.integer("validation_pairs", 1, 10000, &c.validation_pairs);
+    s.real("failure_median", 1e-4, 1.0, &c.failure_median);
+    s.integer("history_frames", 4, 512, &c.history_frames);
+    s.integer("vignette_gap", 1, 510, &c.vignette_gap);
+    s.integer("estimate_every", 1, 10000, &c.estimate_every);
+    s.integer("max_features", 50, 5000, &c.max_features);
+    s.boolean("persist", &c.persist);
     s.rejectUnknown();
   }
   {
@@ -253,6 +271,12 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.rejectUnknown();
   }
   top.rejectUnknown();
+  if (error.empty() && cfg.calibration.vignette_gap >= cfg.calibration.history_frames) {
+    error = fmt::format(
+        "{}: key 'photometric.vignette_gap': expected less than photometric.history_frames ({}), "
+        "got {}",
+        source_name, cfg.calibration.history_frames, cfg.calibration.vignette_gap);
+  }
   if (error.empty()) {
     const int cap = cfg.pipeline.ring_capacity;
     if ((cap & (cap - 1)) != 0) {

@@ -7,6 +7,7 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "app/calibrate_command.h"
 #include "app/eval_command.h"
 #include "app/run_command.h"
 #include "app/sim_command.h"
@@ -28,6 +29,7 @@ int main(int argc, char** argv) {
 
   const std::vector<lumaslam::app::Subcommand> commands = {
       lumaslam::app::addRunCommand(app),
+      lumaslam::app::addCalibrateCommand(app),
       lumaslam::app::addSimCommand(app),
       lumaslam::app::addEvalCommand(app),
   };

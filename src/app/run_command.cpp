@@ -12,6 +12,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "app/calibration_files.h"
 #include "app/config.h"
 #include "app/service_notifier.h"
 #include "app/source_spec.h"
@@ -21,6 +22,8 @@
 #include "pipeline/clock.h"
 #include "pipeline/dataset_player.h"
 #include "pipeline/frame_pool.h"
+#include "pipeline/frontend_stage.h"
+#include "pipeline/inline_calibration.h"
 #include "pipeline/photometric_stage.h"
 #include "pipeline/runner.h"
 #include "pipeline/shutdown.h"
@@ -61,9 +64,8 @@ Result<pipeline::PhotometricConfig> photometricConfig(PhotometricMode mode, io::
   const bool has_files = files.inverse_response.has_value() || files.vignette.has_value();
   switch (mode) {
     case PhotometricMode::Online:
-      return usageError(
-          "--photometric online: inline calibration (OSPC) is not in this build yet; use file or "
-          "off");
+      *mode_used = "online";
+      return pc;  // identity until the calibration thread publishes tables
     case PhotometricMode::Off:
       *mode_used = "off";
       return pc;
@@ -156,8 +158,9 @@ json statsJson(const pipeline::RunStats& s, const json& source, const std::strin
         {"dropped_pool_exhausted", s.dropped_pool_exhausted},
         {"pool_exhausted_events", s.pool_exhausted_events},
         {"source_sequence_gaps", s.source_sequence_gaps}}},
-      // Fields of DESIGN.md §8 whose producers (tracking, mapping, loop closure, OSPC) are not
-      // in this build yet: null, not invented.
+      // Fields of DESIGN.md §8 whose producers (tracking, mapping, loop closure) are not in this
+      // build yet: null, not invented. calibration_validated_frame is set by --photometric
+      // online (null otherwise, or when it did not validate).
       {"tracked", nullptr},
       {"lost", nullptr},
       {"relocalisations", nullptr},
@@ -249,6 +252,9 @@ int runCommand(const RunOptions& options) {
   if (!pc) {
     return fail(pc.error());
   }
+  pc->normalize_exposure = cfg->calibration.normalize_exposure;
+  const bool online = photometric_mode == "online";
+  const std::string calib_dir = (std::filesystem::path(options.out_dir) / "photometric").string();
 
   // Everything the frame path uses is allocated here, before the first frame.
   pipeline::FramePoolConfig pool_cfg;
@@ -264,8 +270,60 @@ int runCommand(const RunOptions& options) {
   if (auto r = photometric.configure(std::move(*pc)); !r) {
     return fail(r.error());
   }
-  pipeline::PyramidStage pyramid;
-  std::array<pipeline::Stage*, 2> stages{&photometric, &pyramid};
+  // --photometric online: the calibration thread, fed by the front end's tracks; a validated
+  // calibration saved by an earlier run (the service's state directory) is the starting point.
+  pipeline::InlineCalibration calibration;
+  bool had_saved_calibration = false;
+  const bool icc_lossless = !cfg->player.realtime;
+  if (online) {
+    auto basis = responseBasis(*cfg);
+    if (!basis) {
+      return fail(basis.error());
+    }
+    pipeline::InlineCalibrationConfig icc =
+        inlineCalibrationConfig(*cfg, ds.width(), ds.height(), false);
+    // A replay as fast as possible is lossless in the calibration too (deterministic); paced
+    // playback behaves like a camera: the calibrator never holds the tracking thread up.
+    icc.lossless = icc_lossless;
+    if (auto r = calibration.configure(icc, std::move(*basis), photometric); !r) {
+      return fail(r.error());
+    }
+    if (cfg->calibration.persist) {
+      auto saved = readSavedCalibration(calib_dir, ds.width(), ds.height());
+      if (!saved) {
+        // A broken saved calibration must not stop the service: start from nothing.
+        spdlog::warn("calibration: {}; starting from nothing", saved.error().message);
+      } else if (*saved) {
+        calibration.load(**saved);
+        had_saved_calibration = true;
+        spdlog::info(
+            "calibration: starting from the one saved in {} (re-checked on the first "
+            "frames)",
+            calib_dir);
+      }
+      calibration.onValidated([&](const photometric::OnlineCalibrator& cal) {
+        if (auto r =
+                writeCalibrationFolder(calib_dir, cal, cal.exposures(), ds.width(), ds.height());
+            !r) {
+          spdlog::error("calibration: could not save: {}", r.error().message);
+        }
+      });
+    }
+  }
+  pipeline::FrontEndConfig fe;
+  fe.width = ds.width();
+  fe.height = ds.height();
+  if (online) {
+    features::TrackerConfig tc;
+    tc.orb.max_features = cfg->calibration.max_features;
+    tc.max_tracks = cfg->calibration.max_features;
+    fe.tracker = tc;
+  }
+  pipeline::FrontEndStage frontend;
+  if (auto r = frontend.configure(fe, online ? &calibration : nullptr); !r) {
+    return fail(r.error());
+  }
+  std::array<pipeline::Stage*, 2> stages{&photometric, &frontend};
 
   pipeline::PlayerConfig player_cfg;
   player_cfg.realtime = cfg->player.realtime;
@@ -304,13 +362,21 @@ int runCommand(const RunOptions& options) {
                cfg->player.realtime ? "real-time pacing" : "as fast as possible");
 
   const auto t0 = std::chrono::steady_clock::now();
+  if (online) {
+    if (auto r = calibration.start(); !r) {
+      pipeline::shutdown::uninstall();
+      return fail(r.error());
+    }
+  }
   if (auto r = (*runner)->start(); !r) {
+    calibration.stop();
     pipeline::shutdown::uninstall();
     return fail(r.error());
   }
   ServiceNotifier notifier = ServiceNotifier::fromEnvironment();
   notifier.ready(fmt::format("running: {} ({} frames)", source_text, ds.frames().size()));
-  std::vector<std::uint64_t> beats((*runner)->threadCount());
+  // The watchdog also watches the calibration thread (last entry).
+  std::vector<std::uint64_t> beats((*runner)->threadCount() + (online ? 1 : 0));
   const bool progress = !options.quiet && cfg->progress_interval_s > 0;
   bool printed_progress = false;
   auto last = t0;
@@ -319,6 +385,9 @@ int runCommand(const RunOptions& options) {
   while (!(*runner)->finished()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
     (*runner)->heartbeats(beats);
+    if (online) {
+      beats.back() = calibration.heartbeat();
+    }
     notifier.poll(beats, pipeline::monotonicNs());
     if (notifier.notifying()) {
       const auto now = std::chrono::steady_clock::now();
@@ -349,6 +418,7 @@ int runCommand(const RunOptions& options) {
     }
   }
   const pipeline::RunStats stats = (*runner)->join();
+  calibration.stop();  // processes what the front end offered last, then joins
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   pipeline::shutdown::uninstall();
@@ -360,6 +430,36 @@ int runCommand(const RunOptions& options) {
     notifier.stopping("stopping: writing outputs");
   }
   json j = statsJson(stats, source, photometric_mode, **pool, mlock, rc.warmup_frames, wall_s);
+  j["photometric"] = {{"normalize_exposure", cfg->calibration.normalize_exposure},
+                      {"tables_swapped", photometric.swaps()},
+                      {"last_tables_version", photometric.current().version}};
+  if (online) {
+    const photometric::OnlineCalibrator& cal = calibration.calibrator();
+    const pipeline::CalibrationSnapshot snap = calibration.snapshot();
+    json c = calibrationJson(cal, ds.width(), ds.height());
+    c["started_from_saved"] = had_saved_calibration;
+    c["feed"] = {{"lossless", icc_lossless},
+                 {"offered", snap.frames_offered},
+                 {"processed", snap.frames_processed},
+                 {"dropped_oldest", snap.dropped_oldest},
+                 {"skipped_busy", snap.skipped_no_record},
+                 {"tables_published", snap.tables_published}};
+    c["thread"] = {{"fell_back", calibration.threadOutcome().fell_back},
+                   {"reason", calibration.threadOutcome().reason}};
+    j["calibration"] = c;
+    j["calibration_validated_frame"] =
+        cal.stats().validated_at_frame >= 0 ? json(cal.stats().validated_at_frame) : json();
+    // The folder keeps a validated calibration; an estimate only replaces it when there was
+    // none or the saved one failed its re-check (then it must not be reused).
+    const bool validated = cal.state() == photometric::CalibrationState::Validated;
+    const bool keep_saved = had_saved_calibration && cal.stats().reopened == 0;
+    if (validated || !keep_saved) {
+      if (auto r = writeCalibrationFolder(calib_dir, cal, cal.exposures(), ds.width(), ds.height());
+          !r) {
+        return fail(r.error());
+      }
+    }
+  }
   j["service"] = {
       {"notify", notifier.notifying()},
       {"watchdog_interval_s", notifier.watchdogIntervalNs() > 0

@@ -315,10 +315,11 @@ Result<ExposureList> parseExposuresFile(std::string_view text, const std::string
       continue;
     }
     const std::string at = fmt::format("{}:{}", name, number);
-    if (tokens.size() != 2 && tokens.size() != 3) {
-      return inputError(
-          fmt::format("{}: expected 'id t_s exposure_ms' or 't_s exposure_ms', got {} columns", at,
-                      tokens.size()));
+    if (tokens.size() < 2 || tokens.size() > 4) {
+      return inputError(fmt::format(
+          "{}: expected 'id t_s exposure_ms [exposure_ms_metadata]' or 't_s exposure_ms', got {} "
+          "columns",
+          at, tokens.size()));
     }
     if (columns == 0) {
       columns = tokens.size();
@@ -326,7 +327,8 @@ Result<ExposureList> parseExposuresFile(std::string_view text, const std::string
       return inputError(
           fmt::format("{}: {} columns, but earlier lines have {}", at, tokens.size(), columns));
     }
-    const std::size_t first = tokens.size() - 2;
+    // 4 columns: lumaslam's exposures.txt, whose 3rd column is the estimate.
+    const std::size_t first = tokens.size() == 4 ? 1 : tokens.size() - 2;
     double t_s = 0.0;
     double e_ms = 0.0;
     if (!parseNumber(tokens[first], t_s)) {

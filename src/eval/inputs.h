@@ -58,8 +58,9 @@ struct ExposureList {
   std::string file;
 };
 
-// exposures.txt of a run: "id t_s exposure_ms" or "t_s exposure_ms" per line. Stamps need not
-// be exact to the nanosecond: they are matched to the truth within a tolerance.
+// exposures.txt of a run: "id t_s exposure_ms", "t_s exposure_ms", or lumaslam's
+// "id t_s exposure_ms_estimated exposure_ms_metadata" (the estimate is read) per line. Stamps need
+// not be exact to the nanosecond: they are matched to the truth within a tolerance.
 Result<ExposureList> parseExposuresFile(std::string_view text, const std::string& name);
 
 struct PhotometricFolder {

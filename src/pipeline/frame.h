@@ -55,6 +55,10 @@ struct FrameMeta {
   std::int64_t t_enqueue_ns = 0;   // CLOCK_MONOTONIC when the source handed it on (latency)
   // CLOCK_MONOTONIC when stage i finished with it; 0 if the stage has not run.
   std::array<std::int64_t, kMaxStages> t_stage_done_ns{};
+  // Photometric tables the frame was rectified with (photometric/correction.h): their version
+  // and CorrectionFlag bits (identity, estimate, validated, from file).
+  std::uint64_t correction_version = 0;
+  std::uint32_t correction_flags = 0;
 
   [[nodiscard]] bool has(FrameFlag f) const { return (flags & f) != 0U; }
 };

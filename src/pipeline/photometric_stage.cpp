@@ -1,5 +1,6 @@
 #include "pipeline/photometric_stage.h"
 
+#include <algorithm>
 #include <string>
 #include <utility>
 
@@ -20,17 +21,37 @@ Result<void> PhotometricStage::configure(PhotometricConfig config) {
   }
   width_ = config.width;
   height_ = config.height;
+  normalize_exposure_ = config.normalize_exposure;
+  tables_.init([&](photometric::CorrectionTables& t) { t.reserve(width_, height_); });
+  photometric::CorrectionTables& t = tables_.back();
   if (config.inverse_response.has_value()) {
-    lut_ = *config.inverse_response;
+    ImageF32 v;
+    if (config.inverse_vignette.has_value()) {
+      v.resize(width_, height_);
+      for (int y = 0; y < height_; ++y) {
+        for (int x = 0; x < width_; ++x) {
+          v(x, y) = 1.0F / (*config.inverse_vignette)(x, y);
+        }
+      }
+    }
+    if (auto r = photometric::bakeTables(*config.inverse_response, v.view(), t); !r) {
+      return tl::unexpected(r.error());
+    }
   } else {
-    for (int m = 0; m < 256; ++m) {
-      lut_[static_cast<std::size_t>(m)] = static_cast<float>(m);
+    photometric::bakeIdentity(t);
+    if (config.inverse_vignette.has_value()) {
+      const ImageF32& iv = *config.inverse_vignette;
+      for (std::size_t i = 0; i < iv.pixelCount(); ++i) {
+        t.inverse_vignette.data()[i] =
+            photometric::inverseVignetteEntry(1.0 / static_cast<double>(iv.data()[i]));
+      }
+      t.has_vignette = true;
+      t.flags = photometric::CorrectionFromFile;
     }
   }
-  has_vignette_ = config.inverse_vignette.has_value();
-  if (has_vignette_) {
-    inverse_vignette_ = std::move(*config.inverse_vignette);
-  }
+  t.version = 1;
+  tables_.publish();
+  tables_.acquire();
   return ok();
 }
 
@@ -38,23 +59,25 @@ StageResult PhotometricStage::process(FrameSlot& slot) {
   if (slot.raw.width() != width_ || slot.raw.height() != height_ || slot.pyramid.levels() == 0) {
     return StageResult::Error;
   }
-  ImageView<float> out = slot.image();
-  const ImageView<const std::uint8_t> in = slot.raw.view();
-  const float* lut = lut_.data();
-  for (int y = 0; y < height_; ++y) {
-    const std::uint8_t* src = in.row(y);
-    float* dst = out.row(y);
-    if (has_vignette_) {
-      const float* iv = inverse_vignette_.data() + static_cast<std::ptrdiff_t>(y) * width_;
-      for (int x = 0; x < width_; ++x) {
-        dst[x] = lut[src[x]] * iv[x];
-      }
-    } else {
-      for (int x = 0; x < width_; ++x) {
-        dst[x] = lut[src[x]];
+  if (tables_.acquire()) {
+    ++swaps_;
+  }
+  const photometric::CorrectionTables& t = tables_.front();
+  float scale = 1.0F;
+  if (normalize_exposure_) {
+    if (!slot.meta.has(FlagExposureUnknown) && slot.meta.exposure_us > 0.0F) {
+      exposure_last_us_ = slot.meta.exposure_us * slot.meta.analogue_gain;
+      if (exposure_ref_us_ <= 0.0F) {
+        exposure_ref_us_ = exposure_last_us_;
       }
     }
+    if (exposure_ref_us_ > 0.0F) {
+      scale = exposure_ref_us_ / exposure_last_us_;
+    }
   }
+  photometric::rectify(slot.raw.view(), t, scale, slot.image());
+  slot.meta.correction_version = t.version;
+  slot.meta.correction_flags = t.flags;
   return StageResult::Forward;
 }
 

@@ -29,3 +29,11 @@ lumaslam_add_test(integration_service_cli_test
   LABELS integration TIMEOUT 300)
 target_compile_definitions(integration_service_cli_test PRIVATE LUMASLAM_BINARY="$<TARGET_FILE:lumaslam>")
 add_dependencies(integration_service_cli_test lumaslam)
+
+# `lumaslam calibrate` and `run --photometric online`: DSO files, truth figures, persistence.
+lumaslam_add_test(integration_calibrate_cli_test
+  SOURCES calibrate_cli_test.cpp
+  DEPS lumaslam_io nlohmann_json::nlohmann_json OpenCV::core OpenCV::imgcodecs
+  LABELS integration TIMEOUT 900)
+target_compile_definitions(integration_calibrate_cli_test PRIVATE LUMASLAM_BINARY="$<TARGET_FILE:lumaslam>")
+add_dependencies(integration_calibrate_cli_test lumaslam)

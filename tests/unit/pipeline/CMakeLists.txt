@@ -8,6 +8,10 @@ lumaslam_add_test(pipeline_stages_test SOURCES stages_test.cpp DEPS lumaslam_pip
                   LABELS unit)
 lumaslam_add_test(pipeline_runner_test SOURCES runner_test.cpp DEPS lumaslam_pipeline
                   LABELS unit)
+lumaslam_add_test(pipeline_triple_buffer_test SOURCES triple_buffer_test.cpp DEPS lumaslam_pipeline
+                  LABELS unit)
+lumaslam_add_test(pipeline_inline_calibration_test SOURCES inline_calibration_test.cpp
+                  DEPS lumaslam_pipeline LABELS unit)
 lumaslam_add_test(pipeline_thread_table_test SOURCES thread_table_test.cpp
                   DEPS lumaslam_pipeline LABELS unit)
 

@@ -50,8 +50,53 @@ TEST(PhotometricStage, AppliesInverseResponseAndVignette) {
   PhotometricStage stage;
   ASSERT_TRUE(stage.configure({8, 8, g, std::move(inv_v)}).has_value());
   ASSERT_EQ(stage.process(slot), StageResult::Forward);
-  EXPECT_FLOAT_EQ(slot.image()(0, 0), std::sqrt(10.0F));
-  EXPECT_FLOAT_EQ(slot.image()(3, 4), std::sqrt(200.0F) * 2.0F);
+  // g is normalised to 0..255 (g(255) = sqrt(255) in the table's units).
+  const float unit = 255.0F / std::sqrt(255.0F);
+  EXPECT_FLOAT_EQ(slot.image()(0, 0), std::sqrt(10.0F) * unit);
+  EXPECT_FLOAT_EQ(slot.image()(3, 4), std::sqrt(200.0F) * unit * 2.0F);
+}
+
+TEST(PhotometricStage, NormalisesByExposureRelativeToTheFirstFrame) {
+  auto pool = makePool(4, 4, 1);
+  FrameSlot& slot = pool->slot(0);
+  slot.raw.fill(100);
+  PhotometricStage stage;
+  PhotometricConfig cfg{4, 4, std::nullopt, std::nullopt};
+  cfg.normalize_exposure = true;
+  ASSERT_TRUE(stage.configure(std::move(cfg)).has_value());
+  slot.meta.exposure_us = 10'000.0F;
+  ASSERT_EQ(stage.process(slot), StageResult::Forward);
+  EXPECT_FLOAT_EQ(slot.image()(1, 1), 100.0F);
+  slot.meta.exposure_us = 20'000.0F;  // twice the light: half the value per unit exposure
+  ASSERT_EQ(stage.process(slot), StageResult::Forward);
+  EXPECT_FLOAT_EQ(slot.image()(1, 1), 50.0F);
+  slot.meta.flags |= FlagExposureUnknown;  // unknown: the last known exposure holds
+  slot.meta.exposure_us = 1.0F;
+  ASSERT_EQ(stage.process(slot), StageResult::Forward);
+  EXPECT_FLOAT_EQ(slot.image()(1, 1), 50.0F);
+}
+
+TEST(PhotometricStage, SwapsToPublishedTablesBetweenFrames) {
+  auto pool = makePool(4, 4, 1);
+  FrameSlot& slot = pool->slot(0);
+  slot.raw.fill(100);
+  PhotometricStage stage;
+  ASSERT_TRUE(stage.configure({4, 4, std::nullopt, std::nullopt}).has_value());
+  ASSERT_EQ(stage.process(slot), StageResult::Forward);
+  const std::uint64_t v0 = slot.meta.correction_version;
+  photometric::CorrectionTables& next = stage.corrections().back();
+  for (float& e : next.lut) {
+    e = 7.0F;
+  }
+  next.has_vignette = true;
+  next.inverse_vignette.fill(2 * 4096);  // 1 / V = 2 (4.12 fixed point)
+  next.version = v0 + 1;
+  EXPECT_FLOAT_EQ(slot.image()(0, 0), 100.0F);  // nothing changes before publish + next frame
+  stage.corrections().publish();
+  ASSERT_EQ(stage.process(slot), StageResult::Forward);
+  EXPECT_FLOAT_EQ(slot.image()(0, 0), 14.0F);
+  EXPECT_EQ(slot.meta.correction_version, v0 + 1);
+  EXPECT_EQ(stage.swaps(), 1U);
 }
 
 TEST(PhotometricStage, RejectsMismatchedVignetteAndFrames) {

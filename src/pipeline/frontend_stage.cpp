@@ -1,0 +1,70 @@
+#include "pipeline/frontend_stage.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "pipeline/frame.h"
+
+namespace lumaslam::pipeline {
+
+Result<void> FrontEndStage::configure(const FrontEndConfig& config,
+                                      InlineCalibration* calibration) {
+  if (config.width <= 0 || config.height <= 0) {
+    return usageError("front end: image size not set");
+  }
+  if (calibration != nullptr && !config.tracker) {
+    return usageError("front end: the inline calibration needs feature tracking");
+  }
+  config_ = config;
+  calibration_ = calibration;
+  tracker_enabled_ = config.tracker.has_value();
+  if (tracker_enabled_) {
+    if (auto r = tracker_.configure(config.width, config.height, *config.tracker); !r) {
+      return r;
+    }
+  }
+  return ok();
+}
+
+StageResult FrontEndStage::process(FrameSlot& slot) {
+  if (slot.pyramid.levels() == 0) {
+    return StageResult::Error;
+  }
+  if (config_.build_pyramid) {
+    slot.pyramid.buildFromLevel0();
+  }
+  if (!tracker_enabled_) {
+    return StageResult::Forward;
+  }
+  auto tracks = tracker_.track(slot.raw.view());
+  if (!tracks) {
+    ++tracking_errors_;
+    return StageResult::Forward;  // the frame itself is fine; calibration skips it
+  }
+  tracked_features_ += tracks->size();
+  if (calibration_ == nullptr) {
+    return StageResult::Forward;
+  }
+  photometric::CalibrationFrame* rec = calibration_->beginFrame();
+  if (rec == nullptr) {
+    return StageResult::Forward;
+  }
+  rec->sequence = slot.meta.sequence;
+  rec->t_s = static_cast<double>(slot.meta.t_sensor_ns) * 1e-9;
+  rec->exposure_known = !config_.ignore_exposure && !slot.meta.has(FlagExposureUnknown) &&
+                        slot.meta.exposure_us > 0.0F;
+  rec->exposure_ms = rec->exposure_known ? static_cast<double>(slot.meta.exposure_us) * 1e-3 *
+                                               static_cast<double>(slot.meta.analogue_gain)
+                                         : 0.0;
+  std::memcpy(rec->raw.data(), slot.raw.data(), slot.raw.pixelCount());
+  const std::size_t n = std::min(tracks->size(), rec->tracks.capacity());
+  rec->tracks.resize(n);  // within the reserved capacity
+  for (std::size_t i = 0; i < n; ++i) {
+    const features::Track& t = (*tracks)[i];
+    rec->tracks[i] = {t.track_id, t.x, t.y, t.level};
+  }
+  calibration_->commitFrame();
+  return StageResult::Forward;
+}
+
+}  // namespace lumaslam::pipeline

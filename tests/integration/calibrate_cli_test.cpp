@@ -1,0 +1,234 @@
+// `lumaslam calibrate` and `lumaslam run --photometric online` end to end on a simulated
+// auto-exposure sequence: the files DSO reads, the figures against the truth, persistence of a
+// validated calibration (start from it, re-check it, re-open a wrong one), and bad input.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "cli_harness.h"
+#include "io/photometric_files.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using ::testing::HasSubstr;
+
+// Regression bounds on this sequence (autoexp, seed 2, 320x240, 300 frames), a little above what
+// the estimator reaches today (measured 2026-12-14: response 3.7 %, vignette 5.8 %, exposure
+// 14.8 %, re-check median 1.3 %). They are NOT the 1 % bars of DESIGN.md §9, which the
+// calibration does not meet yet (docs/CALIBRATION.md, issue 5).
+constexpr double kMaxResponseRmsePct = 5.0;
+constexpr double kMaxVignetteRmsePct = 7.5;
+constexpr double kMaxExposureRmsePct = 18.0;
+constexpr double kMaxRecheckMedianError = 0.02;
+
+json readJson(const fs::path& p) {
+  std::ifstream in(p);
+  return json::parse(in);
+}
+
+std::vector<std::vector<std::string>> rows(const fs::path& p) {
+  std::ifstream in(p);
+  std::vector<std::vector<std::string>> out;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') {
+      continue;
+    }
+    std::istringstream f(line);
+    std::vector<std::string> r;
+    std::string t;
+    while (f >> t) {
+      r.push_back(t);
+    }
+    out.push_back(r);
+  }
+  return out;
+}
+
+class CalibrateCli : public lumaslam::testing::CliTest {
+ protected:
+  // One sequence for every test of the suite (rendering is the slow part).
+  static void SetUpTestSuite() { fs::remove_all(sequence()); }
+  static void TearDownTestSuite() { fs::remove_all(sequence()); }
+  static fs::path sequence() {
+    return fs::temp_directory_path() / ("lumaslam_calib_seq_" + std::to_string(::getpid()));
+  }
+  void SetUp() override {
+    CliTest::SetUp();
+    if (!fs::exists(seq_ / "times.txt")) {
+      const auto o = run({"sim", "--preset", "autoexp", "--seed", "2", "--frames", "300", "--width",
+                          "320", "--height", "240", "--out", seq_.string(), "-q"});
+      ASSERT_EQ(o.exit_code, 0) << o.err;
+    }
+  }
+  const fs::path seq_ = sequence();
+};
+
+TEST_F(CalibrateCli, WritesDsoReadableFilesCloseToTheTruth) {
+  const fs::path out = dir_ / "calib";
+  const auto o = run({"calibrate", "--source", "dataset:" + seq_.string(), "--out", out.string(),
+                      "--truth", seq_.string()});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  EXPECT_THAT(o.out, HasSubstr("vs truth"));
+
+  // pcalib.txt: 256 strictly increasing values (DSO's gamma= file), readable by our reader.
+  auto g = lumaslam::io::readPcalib((out / "pcalib.txt").string());
+  ASSERT_TRUE(g) << g.error().message;
+  for (std::size_t i = 1; i < g->size(); ++i) {
+    EXPECT_GT((*g)[i], (*g)[i - 1]) << i;
+  }
+  // vignette.png: 16-bit at the input resolution (DSO's vignette= file), maximum 1 at the centre.
+  const cv::Mat v = cv::imread((out / "vignette.png").string(), cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(v.empty());
+  EXPECT_EQ(v.type(), CV_16U);
+  EXPECT_EQ(v.cols, 320);
+  EXPECT_EQ(v.rows, 240);
+  EXPECT_GE(v.at<std::uint16_t>(120, 160), 65000);
+  // exposures.txt: one line per frame, id t_s estimated metadata.
+  const auto ex = rows(out / "exposures.txt");
+  ASSERT_EQ(ex.size(), 300U);
+  for (const auto& r : ex) {
+    ASSERT_EQ(r.size(), 4U);
+    EXPECT_GT(std::stod(r[2]), 0.0);
+  }
+  const json c = readJson(out / "calibration.json");
+  EXPECT_EQ(c["frames"], 300);
+  EXPECT_TRUE(c["has_estimate"].get<bool>());
+  EXPECT_GT(c["response_pairs"].get<int>(), 10);
+  EXPECT_GT(c["vignette_pairs"].get<int>(), 10);
+  EXPECT_GT(c["correspondences"]["accepted"].get<int>(), 1000);
+  // Every correspondence is either accepted or rejected for one named reason.
+  const json& k = c["correspondences"];
+  EXPECT_EQ(k["input"].get<long>(),
+            k["accepted"].get<long>() + k["border"].get<long>() +
+                k["displacement_outliers"].get<long>() + k["direction_outliers"].get<long>() +
+                k["black_or_saturated"].get<long>() + k["order_contradictions"].get<long>() +
+                k["refine_failures"].get<long>() + k["out_of_capacity"].get<long>());
+  EXPECT_EQ(k["out_of_capacity"], 0);  // the stores are sized for every tracked feature
+  EXPECT_TRUE(c["vignette"]["corner"].get<double>() < 1.0);
+  const json& e = c["truth_errors"];
+  EXPECT_LE(e["response_rmse_pct"].get<double>(), kMaxResponseRmsePct);
+  EXPECT_LE(e["vignette_rmse_pct"].get<double>(), kMaxVignetteRmsePct);
+  EXPECT_LE(e["exposure_rmse_pct"].get<double>(), kMaxExposureRmsePct);
+  EXPECT_LE(c["recheck"]["median_error"].get<double>(), kMaxRecheckMedianError);
+  const std::string svg = slurp(out / "report.svg");
+  for (const char* id : {"id=\"response\"", "id=\"response_truth\"", "id=\"vignette\"",
+                         "id=\"vignette_truth\"", "id=\"exposure\"", "id=\"vignette_image\""}) {
+    EXPECT_THAT(svg, HasSubstr(id));
+  }
+
+  // The same files through `lumaslam eval --calib`: the figures agree (the files round-trip).
+  const fs::path ej = dir_ / "eval.json";
+  const auto ev = run({"eval", "--gt", seq_.string(), "--est", (seq_ / "groundtruth.txt").string(),
+                       "--calib", out.string(), "--json", ej.string()});
+  ASSERT_EQ(ev.exit_code, 0) << ev.err;
+  const json j = readJson(ej);
+  EXPECT_NEAR(j["photometric"]["response_rmse_pct"].get<double>(),
+              e["response_rmse_pct"].get<double>(), 0.05);
+  EXPECT_NEAR(j["photometric"]["vignette_rmse_pct"].get<double>(),
+              e["vignette_rmse_pct"].get<double>(), 0.05);
+}
+
+TEST_F(CalibrateCli, IsDeterministic) {
+  const fs::path a = dir_ / "a";
+  const fs::path b = dir_ / "b";
+  for (const auto& out : {a, b}) {
+    const auto o = run({"calibrate", "--source", "dataset:" + seq_.string(), "--out", out.string(),
+                        "--max-frames", "120", "-q"});
+    ASSERT_EQ(o.exit_code, 0) << o.err;
+  }
+  EXPECT_EQ(slurp(a / "pcalib.txt"), slurp(b / "pcalib.txt"));
+  EXPECT_EQ(slurp(a / "exposures.txt"), slurp(b / "exposures.txt"));
+}
+
+// A saved calibration holding the truth is started from, re-checked and confirmed; a wrong one
+// (linear response, no vignette) fails its re-check, is re-opened and is not kept as validated.
+TEST_F(CalibrateCli, RunStartsFromASavedCalibrationAndReopensAWrongOne) {
+  const json truth = readJson(seq_ / "truth.json");
+  const auto save = [&](const fs::path& out, bool correct) {
+    const fs::path p = out / "photometric";
+    fs::create_directories(p);
+    json c = {{"format", "lumaslam-calibration-1"},
+              {"width", 320},
+              {"height", 240},
+              {"validated", true},
+              {"response", {{"model", "emor"}}}};
+    if (correct) {
+      fs::copy_file(seq_ / "pcalib.txt", p / "pcalib.txt");
+      c["vignette"] = {{"v1", truth["vignette"]["v1"]},
+                       {"v2", truth["vignette"]["v2"]},
+                       {"v3", truth["vignette"]["v3"]}};
+    } else {
+      std::ofstream lin(p / "pcalib.txt");
+      for (int m = 0; m < 256; ++m) {
+        lin << m << (m == 255 ? "\n" : " ");
+      }
+      c["vignette"] = {{"v1", 0.0}, {"v2", 0.0}, {"v3", 0.0}};
+    }
+    std::ofstream(p / "calibration.json") << c.dump(2);
+  };
+
+  const fs::path good = dir_ / "good";
+  save(good, true);
+  auto o = run({"run", "--source", "dataset:" + seq_.string(), "--photometric", "online", "--out",
+                good.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  json s = readJson(good / "stats.json");
+  EXPECT_TRUE(s["calibration"]["started_from_saved"].get<bool>());
+  EXPECT_EQ(s["calibration"]["state"], "validated");
+  EXPECT_EQ(s["calibration"]["validation"]["reopened"], 0);
+  EXPECT_FALSE(s["calibration_validated_frame"].is_null());
+  EXPECT_EQ(s["heap_allocations_after_warmup"]["per_frame_path"], 0);
+  EXPECT_GT(s["photometric"]["tables_swapped"].get<int>(), 0);  // the saved tables were used
+
+  const fs::path bad = dir_ / "bad";
+  save(bad, false);
+  o = run({"run", "--source", "dataset:" + seq_.string(), "--photometric", "online", "--out",
+           bad.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  EXPECT_THAT(o.err, HasSubstr("re-opened"));
+  s = readJson(bad / "stats.json");
+  EXPECT_GE(s["calibration"]["validation"]["reopened"].get<int>(), 1);
+  // The wrong calibration is not left behind as validated for the next start.
+  const json kept = readJson(bad / "photometric" / "calibration.json");
+  EXPECT_EQ(kept["validated"].get<bool>(), s["calibration"]["state"] == "validated");
+  EXPECT_NE(slurp(bad / "photometric" / "pcalib.txt").substr(0, 20),
+            std::string("0 1 2 3 4 5 6 7 8 9"));
+}
+
+TEST_F(CalibrateCli, BadInputIsAOneLineErrorWithItsExitCode) {
+  auto o = run({"calibrate", "--source", "dataset:" + (dir_ / "nope").string(), "--out",
+                (dir_ / "o").string()});
+  EXPECT_EQ(o.exit_code, 3);
+  EXPECT_THAT(o.err, HasSubstr((dir_ / "nope").string()));
+  o = run({"calibrate", "--source", "v4l2:/dev/video9", "--out", (dir_ / "o").string()});
+  EXPECT_EQ(o.exit_code, 4);
+  EXPECT_THAT(o.err, HasSubstr("--photometric online"));
+  // Fixed exposure: no pair with an exposure change, so no response can be estimated.
+  const fs::path fixed = dir_ / "fixed";
+  o = run({"sim", "--preset", "const", "--frames", "40", "--width", "320", "--height", "240",
+           "--exposure", "fixed", "--out", fixed.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  o = run({"calibrate", "--source", "dataset:" + fixed.string(), "--out", (dir_ / "o").string()});
+  EXPECT_EQ(o.exit_code, 3);
+  EXPECT_THAT(o.err, HasSubstr("no calibration could be estimated"));
+  EXPECT_FALSE(fs::exists(dir_ / "o" / "pcalib.txt"));
+  // A broken config is a usage error naming the key.
+  std::ofstream(dir_ / "bad.yaml") << "photometric:\n  vignette_gap: 40\n";
+  o = run({"calibrate", "--source", "dataset:" + fixed.string(), "--out", (dir_ / "o").string(),
+           "--config", (dir_ / "bad.yaml").string()});
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_THAT(o.err, HasSubstr("photometric.vignette_gap"));
+}
+
+}  // namespace

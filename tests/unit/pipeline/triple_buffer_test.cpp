@@ -1,0 +1,134 @@
+// TripleBuffer and the photometric stage's table swap: a reader never sees a value the writer is
+// still writing (no torn frames), and always gets the newest published one. Threaded: runs under
+// TSan too (label tsan), which also checks the memory ordering of the hand-over.
+#include "pipeline/triple_buffer.h"
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "pipeline/frame_pool.h"
+#include "pipeline/photometric_stage.h"
+
+namespace lumaslam::pipeline {
+namespace {
+
+struct Block {
+  std::array<std::uint64_t, 64> words{};
+};
+
+TEST(TripleBuffer, ReaderGetsTheNewestPublishedValue) {
+  TripleBuffer<int> b;
+  EXPECT_TRUE(b.empty());
+  EXPECT_FALSE(b.acquire());
+  b.back() = 1;
+  b.publish();
+  b.back() = 2;
+  b.publish();  // 1 is overwritten before the reader looked: it gets 2
+  EXPECT_TRUE(b.acquire());
+  EXPECT_EQ(b.front(), 2);
+  EXPECT_FALSE(b.acquire());  // nothing new
+  EXPECT_EQ(b.front(), 2);
+  b.back() = 3;
+  b.publish();
+  EXPECT_TRUE(b.acquire());
+  EXPECT_EQ(b.front(), 3);
+  EXPECT_FALSE(b.empty());
+}
+
+TEST(TripleBuffer, ConcurrentWriterNeverTearsAValue) {
+  TripleBuffer<Block> b;
+  constexpr std::uint64_t kWrites = 200'000;
+  std::atomic<bool> done{false};
+  std::thread writer([&] {
+    for (std::uint64_t v = 1; v <= kWrites; ++v) {
+      for (auto& w : b.back().words) {
+        w = v;
+      }
+      b.publish();
+    }
+    done.store(true, std::memory_order_release);
+  });
+  std::uint64_t last = 0;
+  std::uint64_t torn = 0;
+  std::uint64_t backwards = 0;
+  std::uint64_t taken = 0;
+  bool finished = false;
+  while (!finished) {
+    finished = done.load(std::memory_order_acquire);  // then one last look
+    if (!b.acquire()) {
+      continue;
+    }
+    ++taken;
+    const std::uint64_t v = b.front().words[0];
+    for (const auto w : b.front().words) {
+      torn += w != v ? 1 : 0;
+    }
+    backwards += v < last ? 1 : 0;
+    last = v;
+  }
+  writer.join();
+  EXPECT_EQ(torn, 0U);
+  EXPECT_EQ(backwards, 0U);
+  EXPECT_EQ(last, kWrites);  // the last value arrives
+  EXPECT_GT(taken, 0U);
+}
+
+// The photometric stage rectifies each frame with one table set: with every published set a
+// constant LUT (v) and a constant map (1), every pixel of a frame must equal the version the
+// frame was stamped with.
+TEST(PhotometricStage, TablesSwappedWhileFramesFlowAreNeverMixedWithinAFrame) {
+  constexpr int kW = 64;
+  constexpr int kH = 48;
+  auto pool = FramePool::create({2, kW, kH, 1});
+  ASSERT_TRUE(pool.has_value());
+  FrameSlot& slot = (*pool)->slot(0);
+  slot.raw.fill(17);
+  PhotometricStage stage;
+  ASSERT_TRUE(stage.configure({kW, kH, std::nullopt, std::nullopt}).has_value());
+  std::atomic<bool> done{false};
+  constexpr std::uint64_t kPublishes = 3000;
+  std::thread writer([&] {
+    for (std::uint64_t v = 2; v < 2 + kPublishes; ++v) {
+      photometric::CorrectionTables& t = stage.corrections().back();
+      t.lut.fill(static_cast<float>(v));
+      t.has_vignette = true;
+      t.inverse_vignette.fill(4096);  // 1 / V = 1
+      t.version = v;
+      stage.corrections().publish();
+    }
+    done.store(true, std::memory_order_release);
+  });
+  std::uint64_t mixed = 0;
+  std::uint64_t frames = 0;
+  std::uint64_t last_version = 0;
+  bool finished = false;
+  while (!finished) {
+    finished = done.load(std::memory_order_acquire);  // one more frame after the last publish
+    ASSERT_EQ(stage.process(slot), StageResult::Forward);
+    ++frames;
+    const std::uint64_t v = slot.meta.correction_version;
+    EXPECT_GE(v, last_version);
+    last_version = v;
+    if (v < 2) {
+      continue;  // still the initial identity tables
+    }
+    const ImageView<const float> img = slot.image();
+    for (int y = 0; y < kH; ++y) {
+      for (int x = 0; x < kW; ++x) {
+        mixed += img(x, y) != static_cast<float>(v) ? 1 : 0;
+      }
+    }
+  }
+  writer.join();
+  EXPECT_EQ(mixed, 0U);
+  EXPECT_EQ(last_version, 1 + kPublishes);
+  EXPECT_GT(frames, 1U);
+  EXPECT_GT(stage.swaps(), 0U);
+}
+
+}  // namespace
+}  // namespace lumaslam::pipeline
