@@ -450,10 +450,11 @@ int runCommand(const RunOptions& options) {
     j["calibration_validated_frame"] =
         cal.stats().validated_at_frame >= 0 ? json(cal.stats().validated_at_frame) : json();
     // The folder keeps a validated calibration; an estimate only replaces it when there was
-    // none or the saved one failed its re-check (then it must not be reused).
+    // none or the saved one failed its re-check (then it must not be reused). Nothing is
+    // written before a first estimate exists.
     const bool validated = cal.state() == photometric::CalibrationState::Validated;
     const bool keep_saved = had_saved_calibration && cal.stats().reopened == 0;
-    if (validated || !keep_saved) {
+    if (cal.model().has_estimate && (validated || !keep_saved)) {
       if (auto r = writeCalibrationFolder(calib_dir, cal, cal.exposures(), ds.width(), ds.height());
           !r) {
         return fail(r.error());

@@ -140,11 +140,29 @@ TEST_F(RunCli, BrokenConfigIsUsageErrorNamingKeyAndLine) {
   EXPECT_THAT(o.err, HasSubstr("pipeline.pool_slots"));
 }
 
-TEST_F(RunCli, OnlinePhotometricNotYetAvailableSaysSo) {
-  const Outcome o = run({"run", "--source", "dataset:" + makeTum(3).string(), "--photometric",
-                         "online", "--out", (dir_ / "out").string()});
+// Three frames are too few to estimate anything: the run succeeds, reports the calibration as
+// still estimating, and writes no calibration files (nothing estimated is not a calibration).
+// Frames too small for the ORB front end are a usage error that says so.
+TEST_F(RunCli, OnlinePhotometricOnTooShortASequenceWritesNoCalibration) {
+  Outcome o = run({"run", "--source", "dataset:" + makeTum(3).string(), "--photometric", "online",
+                   "--out", (dir_ / "tiny").string(), "-q"});
   EXPECT_EQ(o.exit_code, 2);
-  EXPECT_THAT(o.err, HasSubstr("online"));
+  EXPECT_THAT(o.err, HasSubstr("64x48 too small"));
+  const fs::path seq = dir_ / "seq";
+  o = run({"sim", "--preset", "autoexp", "--frames", "3", "--width", "320", "--height", "240",
+           "--out", seq.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  const fs::path out = dir_ / "out";
+  o = run({"run", "--source", "dataset:" + seq.string(), "--photometric", "online", "--out",
+           out.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  const auto j = stats(out);
+  EXPECT_EQ(j["photometric_mode"], "online");
+  EXPECT_EQ(j["calibration"]["state"], "estimating");
+  EXPECT_FALSE(j["calibration"]["has_estimate"].get<bool>());
+  EXPECT_TRUE(j["calibration_validated_frame"].is_null());
+  EXPECT_EQ(j["calibration"]["frames"], 3);
+  EXPECT_FALSE(fs::exists(out / "photometric" / "pcalib.txt"));
 }
 
 TEST_F(RunCli, CorruptImageMidRunStopsWithInputErrorAndValidStats) {
