@@ -89,45 +89,50 @@ TEST(PhotometricStage, TablesSwappedWhileFramesFlowAreNeverMixedWithinAFrame) {
   slot.raw.fill(17);
   PhotometricStage stage;
   ASSERT_TRUE(stage.configure({kW, kH, std::nullopt, std::nullopt}).has_value());
-  std::atomic<bool> done{false};
-  constexpr std::uint64_t kPublishes = 3000;
+  // The writer publishes as fast as it can until the reader has checked enough frames; the
+  // reader starts once the first set is out, so the two really run concurrently.
+  std::atomic<bool> stop{false};
+  std::atomic<std::uint64_t> last_published{0};
   std::thread writer([&] {
-    for (std::uint64_t v = 2; v < 2 + kPublishes; ++v) {
+    std::uint64_t v = 2;
+    while (!stop.load(std::memory_order_acquire)) {
       photometric::CorrectionTables& t = stage.corrections().back();
       t.lut.fill(static_cast<float>(v));
       t.has_vignette = true;
       t.inverse_vignette.fill(4096);  // 1 / V = 1
       t.version = v;
       stage.corrections().publish();
+      last_published.store(v, std::memory_order_release);
+      ++v;
     }
-    done.store(true, std::memory_order_release);
   });
+  while (last_published.load(std::memory_order_acquire) == 0) {
+    std::this_thread::yield();
+  }
+  constexpr int kFrames = 300;
   std::uint64_t mixed = 0;
-  std::uint64_t frames = 0;
   std::uint64_t last_version = 0;
-  bool finished = false;
-  while (!finished) {
-    finished = done.load(std::memory_order_acquire);  // one more frame after the last publish
+  const auto check_frame = [&] {
     ASSERT_EQ(stage.process(slot), StageResult::Forward);
-    ++frames;
     const std::uint64_t v = slot.meta.correction_version;
     EXPECT_GE(v, last_version);
     last_version = v;
-    if (v < 2) {
-      continue;  // still the initial identity tables
-    }
     const ImageView<const float> img = slot.image();
     for (int y = 0; y < kH; ++y) {
       for (int x = 0; x < kW; ++x) {
         mixed += img(x, y) != static_cast<float>(v) ? 1 : 0;
       }
     }
+  };
+  for (int i = 0; i < kFrames; ++i) {
+    check_frame();
   }
+  stop.store(true, std::memory_order_release);
   writer.join();
+  check_frame();  // after the writer is done: the newest set
   EXPECT_EQ(mixed, 0U);
-  EXPECT_EQ(last_version, 1 + kPublishes);
-  EXPECT_GT(frames, 1U);
-  EXPECT_GT(stage.swaps(), 0U);
+  EXPECT_EQ(last_version, last_published.load());
+  EXPECT_GE(stage.swaps(), 1U);
 }
 
 }  // namespace
