@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   const int width = argc > 4 ? std::atoi(argv[4]) : 640;
   const bool noise = argc > 5 ? std::atoi(argv[5]) != 0 : true;
   const bool blur = argc > 6 ? std::atoi(argv[6]) != 0 : true;
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   const char* model_env = std::getenv("PROBE_MODEL");
   auto cfg = sim::presetConfig(preset, seed);
   if (!cfg) {
@@ -56,6 +57,7 @@ int main(int argc, char** argv) {
   const int h = cfg->height;
   std::vector<ImageU8> images(static_cast<std::size_t>(frames));
   std::vector<sim::FrameInfo> infos;
+  infos.reserve(static_cast<std::size_t>(frames));
   for (int i = 0; i < frames; ++i) {
     infos.push_back(s.next(images[static_cast<std::size_t>(i)]));
   }
@@ -69,7 +71,7 @@ int main(int argc, char** argv) {
     }
     std::printf("pixel hist %% /32 (last: >=252):");
     for (double v : hist)
-      std::printf(" %.2f", 100.0 * v / (static_cast<double>(frames) * w * (w * 3 / 4)));
+      std::printf(" %.2f", 100.0 * v / (static_cast<double>(frames) * w * (w * 3.0 / 4.0)));
     std::printf("\n");
   }
   auto basis = ph::readInvEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/invemor.txt");
@@ -80,18 +82,23 @@ int main(int argc, char** argv) {
   if (model_env != nullptr && std::string(model_env) == "quadratic") {
     cc.response.model = ph::ResponseModelKind::Quadratic;
   }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* n = std::getenv("PROBE_N")) {
     cc.response.emor_coefficients = std::atoi(n);
   }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* n = std::getenv("PROBE_RIDGE")) {
     cc.response.ridge = std::atof(n);
   }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* n = std::getenv("PROBE_RES")) {
     cc.correspondences.refine_max_residual = std::atof(n);
   }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* n = std::getenv("PROBE_PATCH")) {
     cc.correspondences.patch_radius = std::atoi(n);
   }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* lvl = std::getenv("PROBE_LEVEL")) {
     cc.max_feature_level = std::atoi(lvl);
   }
@@ -102,12 +109,12 @@ int main(int argc, char** argv) {
     features::FeatureTracker tracker;
     if (auto r = tracker.configure(w, h, tc); !r) {
       std::fprintf(stderr, "tracker: %s\n", r.error().message.c_str());
-      std::exit(1);
+      std::exit(1);  // NOLINT(concurrency-mt-unsafe): single-threaded tool
     }
     if (auto r = cal.configure(cc, basis ? std::optional<ph::InvEmorModel>(*basis) : std::nullopt);
         !r) {
       std::fprintf(stderr, "cal: %s\n", r.error().message.c_str());
-      std::exit(1);
+      std::exit(1);  // NOLINT(concurrency-mt-unsafe): single-threaded tool
     }
     if (start != nullptr) {
       cal.load(*start);
@@ -183,7 +190,8 @@ int main(int argc, char** argv) {
     std::vector<ph::PairSet> fixed_sets(sets.size());
     for (std::size_t i = 0; i < sets.size(); ++i) {
       for (const ph::PixelPair& p : sets[i].pairs) {
-        const double g2 = tg(p.m1) * truth_v(p.r2) / (sets[i].k * truth_v(p.r1));
+        const double g2 = tg(static_cast<double>(p.m1)) * truth_v(static_cast<double>(p.r2)) /
+                          (sets[i].k * truth_v(static_cast<double>(p.r1)));
         const double m2p = static_cast<double>(truth_g.forward(static_cast<float>(g2)));
         const double e = static_cast<double>(p.m2) - m2p;
         if (p.m1 > 5 && p.m1 < 250 && m2p > 5 && m2p < 250) {
@@ -198,7 +206,7 @@ int main(int argc, char** argv) {
         ph::PixelPair q = p;
         q.m2 = static_cast<float>(m2p);
         fixed[i].push_back(q);
-        q.m2 = truth_g.forward(static_cast<float>(tg(p.m1) / sets[i].k));
+        q.m2 = truth_g.forward(static_cast<float>(tg(static_cast<double>(p.m1)) / sets[i].k));
         novig[i].push_back(q);
       }
       fixed_sets[i] = sets[i];
@@ -209,8 +217,8 @@ int main(int argc, char** argv) {
           std::clamp(static_cast<int>(std::abs(std::log(sets[i].k)) / 0.05), 0, 11))];
     }
     std::printf("%s sets %zu samples %zu: m2 error mean %.3f rms %.3f; by m2/32:",
-                which == 0 ? "resp" : "vig", sets.size(), n, n ? sum / n : 0.0,
-                n ? std::sqrt(sum2 / n) : 0.0);
+                which == 0 ? "resp" : "vig", sets.size(), n, n ? sum / static_cast<double>(n) : 0.0,
+                n ? std::sqrt(sum2 / static_cast<double>(n)) : 0.0);
     for (int b = 0; b < 8; ++b) {
       std::printf(" %.2f", bins_n[b] > 0 ? bins_sum[b] / bins_n[b] : 0.0);
     }
