@@ -188,7 +188,10 @@ TEST_F(CalibrateCli, RunStartsFromASavedCalibrationAndReopensAWrongOne) {
   EXPECT_EQ(s["calibration"]["state"], "validated");
   EXPECT_EQ(s["calibration"]["validation"]["reopened"], 0);
   EXPECT_FALSE(s["calibration_validated_frame"].is_null());
-  EXPECT_EQ(s["heap_allocations_after_warmup"]["per_frame_path"], 0);
+  const auto& alloc = s["heap_allocations_after_warmup"];
+  if (alloc["counting_available"].get<bool>()) {  // not in sanitizer builds
+    EXPECT_EQ(alloc["per_frame_path"], 0) << alloc.dump();
+  }
   EXPECT_GT(s["photometric"]["tables_swapped"].get<int>(), 0);  // the saved tables were used
 
   const fs::path bad = dir_ / "bad";
