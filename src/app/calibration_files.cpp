@@ -35,9 +35,8 @@ pipeline::InlineCalibrationConfig inlineCalibrationConfig(const AppConfig& cfg, 
   c.vignette_gap = a.vignette_gap;
   c.response_max_gap = std::min(8, a.history_frames - 1);
   c.estimate_every = a.estimate_every;
-  // Room for every tracked feature's patch in a pair.
-  const int side = 2 * c.correspondences.patch_radius + 1;
-  c.pairs_per_set = c.max_tracks * static_cast<std::size_t>(side * side);
+  // Room for every tracked feature's samples in a pair.
+  c.pairs_per_set = c.max_tracks * ph::samplesPerMatch(c.correspondences);
   c.response.model = a.response_model == "quadratic" ? ph::ResponseModelKind::Quadratic
                                                      : ph::ResponseModelKind::Emor;
   c.response.emor_coefficients = a.emor_coefficients;
@@ -177,6 +176,7 @@ json calibrationJson(const ph::OnlineCalibrator& cal, int width, int height) {
         {"black_or_saturated", c.black_or_saturated},
         {"order_contradictions", c.order_contradictions},
         {"refine_failures", c.refine_failures},
+        {"not_flat", c.not_flat},
         {"out_of_capacity", c.out_of_capacity},
         {"accepted", c.accepted},
         {"pixel_pairs", c.pairs_written}}},

@@ -1,6 +1,7 @@
 #include "photometric/correspondences.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 
@@ -11,6 +12,9 @@ namespace lumaslam::photometric {
 namespace {
 
 enum State : std::uint8_t { StateOk, StateBorder, StateDisplacement, StateDirection };
+
+constexpr int kMaxRadius = 8;  // patch and window radius cap (the sample buffer's size)
+constexpr int kMaxSamples = (2 * kMaxRadius + 1) * (2 * kMaxRadius + 1);
 
 // The patch [x - r, x + r] x [y - r, y + r] with its bilinear support inside the image.
 bool patchInside(float x, float y, int r, ImageView<const std::uint8_t> img) {
@@ -115,7 +119,127 @@ bool refinePosition(ImageView<const std::uint8_t> img1, ImageView<const std::uin
   return rms <= o.refine_max_residual;
 }
 
+// Central-difference gradient magnitude (squared) at a sub-pixel position.
+float gradient2(ImageView<const std::uint8_t> img, float x, float y) {
+  const float gx = 0.5F * (bilinear(img, x + 1.0F, y) - bilinear(img, x - 1.0F, y));
+  const float gy = 0.5F * (bilinear(img, x, y + 1.0F) - bilinear(img, x, y - 1.0F));
+  return gx * gx + gy * gy;
+}
+
+// The bilinear support of (x, y) has a black or saturated pixel.
+bool supportClipped(ImageView<const std::uint8_t> img, float x, float y, int lo, int hi) {
+  const int x0 = static_cast<int>(x);
+  const int y0 = static_cast<int>(y);
+  for (int yy = y0; yy <= y0 + 1; ++yy) {
+    const std::uint8_t* row = img.row(yy) + x0;
+    if (row[0] <= lo || row[0] >= hi || row[1] <= lo || row[1] >= hi) {
+      return true;
+    }
+  }
+  return false;
+}
+
+// Flat sampling: the flattest unclipped pixels of the (2 window + 1)^2 window around the match
+// (the larger of the two images' gradients ranks a pixel) into out; returns how many. The
+// caller checked that the window plus its gradient and bilinear support is inside both images.
+std::size_t sampleFlat(ImageView<const std::uint8_t> img1, ImageView<const std::uint8_t> img2,
+                       const KeypointMatch& m, int window, const CorrespondenceOptions& o,
+                       const RadiusMap& radius, std::array<PixelPair, kMaxSamples>& out) {
+  struct Candidate {
+    float grad2;
+    std::int16_t dx;
+    std::int16_t dy;
+  };
+  std::array<Candidate, kMaxSamples> cand{};
+  std::size_t n = 0;
+  const auto limit = static_cast<float>(o.flat_max_gradient * o.flat_max_gradient);
+  for (int dy = -window; dy <= window; ++dy) {
+    for (int dx = -window; dx <= window; ++dx) {
+      const float x1 = m.x1 + static_cast<float>(dx);
+      const float y1 = m.y1 + static_cast<float>(dy);
+      const float x2 = m.x2 + static_cast<float>(dx);
+      const float y2 = m.y2 + static_cast<float>(dy);
+      const float g = std::max(gradient2(img1, x1, y1), gradient2(img2, x2, y2));
+      if (g > limit || supportClipped(img1, x1, y1, o.black_level, o.saturation_level) ||
+          supportClipped(img2, x2, y2, o.black_level, o.saturation_level)) {
+        continue;
+      }
+      cand[n++] = {g, static_cast<std::int16_t>(dx), static_cast<std::int16_t>(dy)};
+    }
+  }
+  const std::size_t keep = std::min(n, static_cast<std::size_t>(std::max(o.flat_samples, 1)));
+  const auto by_gradient = [](const Candidate& a, const Candidate& b) {
+    return a.grad2 < b.grad2 ||
+           (a.grad2 == b.grad2 && (a.dy < b.dy || (a.dy == b.dy && a.dx < b.dx)));
+  };
+  std::partial_sort(cand.begin(), cand.begin() + static_cast<std::ptrdiff_t>(keep),
+                    cand.begin() + static_cast<std::ptrdiff_t>(n), by_gradient);
+  for (std::size_t j = 0; j < keep; ++j) {
+    const float x1 = m.x1 + static_cast<float>(cand[j].dx);
+    const float y1 = m.y1 + static_cast<float>(cand[j].dy);
+    const float x2 = m.x2 + static_cast<float>(cand[j].dx);
+    const float y2 = m.y2 + static_cast<float>(cand[j].dy);
+    out[j] = PixelPair{bilinear(img1, x1, y1), bilinear(img2, x2, y2),
+                       static_cast<float>(radius(x1, y1)), static_cast<float>(radius(x2, y2))};
+  }
+  if (!o.flat_average || keep == 0) {
+    return keep;
+  }
+  // One sample: the mean of the pixels of the median's flat region.
+  std::array<float, kMaxSamples> m1{};
+  for (std::size_t j = 0; j < keep; ++j) {
+    m1[j] = out[j].m1;
+  }
+  const auto mid = static_cast<std::ptrdiff_t>(keep / 2);
+  std::nth_element(m1.begin(), m1.begin() + mid, m1.begin() + static_cast<std::ptrdiff_t>(keep));
+  const double median = static_cast<double>(m1[static_cast<std::size_t>(mid)]);
+  double s[4] = {0.0, 0.0, 0.0, 0.0};
+  std::size_t used = 0;
+  for (std::size_t j = 0; j < keep; ++j) {
+    if (std::abs(static_cast<double>(out[j].m1) - median) <= o.flat_spread) {
+      s[0] += static_cast<double>(out[j].m1);
+      s[1] += static_cast<double>(out[j].m2);
+      s[2] += static_cast<double>(out[j].r1);
+      s[3] += static_cast<double>(out[j].r2);
+      ++used;
+    }
+  }
+  if (used < static_cast<std::size_t>(std::max(o.flat_min_samples, 1))) {
+    return 0;
+  }
+  const auto inv = 1.0 / static_cast<double>(used);
+  out[0] = PixelPair{static_cast<float>(s[0] * inv), static_cast<float>(s[1] * inv),
+                     static_cast<float>(s[2] * inv), static_cast<float>(s[3] * inv)};
+  return 1;
+}
+
 }  // namespace
+
+CorrespondenceStats& CorrespondenceStats::operator+=(const CorrespondenceStats& o) {
+  input += o.input;
+  border += o.border;
+  displacement_outliers += o.displacement_outliers;
+  direction_outliers += o.direction_outliers;
+  black_or_saturated += o.black_or_saturated;
+  order_contradictions += o.order_contradictions;
+  refine_failures += o.refine_failures;
+  not_flat += o.not_flat;
+  out_of_capacity += o.out_of_capacity;
+  accepted += o.accepted;
+  pairs_written += o.pairs_written;
+  return *this;
+}
+
+std::size_t samplesPerMatch(const CorrespondenceOptions& options) {
+  if (options.sample == SampleMode::Flat) {
+    return options.flat_average
+               ? 1
+               : static_cast<std::size_t>(std::clamp(options.flat_samples, 1, kMaxSamples));
+  }
+  const auto side =
+      2 * static_cast<std::size_t>(std::clamp(options.patch_radius, 0, kMaxRadius)) + 1;
+  return side * side;
+}
 
 CorrespondenceStats filterCorrespondences(std::span<const KeypointMatch> matches,
                                           ImageView<const std::uint8_t> image1,
@@ -135,7 +259,7 @@ CorrespondenceStats filterCorrespondences(std::span<const KeypointMatch> matches
   ws.state.assign(n, StateOk);
   ws.displacement.resize(n);
   ws.angle.resize(n);
-  const int r = std::max(options.patch_radius, 0);
+  const int r = std::clamp(options.patch_radius, 0, kMaxRadius);
 
   // 1. Border; displacement statistics over the rest.
   double sum = 0.0;
@@ -235,20 +359,20 @@ CorrespondenceStats filterCorrespondences(std::span<const KeypointMatch> matches
       ++stats.direction_outliers;
     }
   }
-  // 4.-6. Patches.
+  // 4.-6. Samples.
   const RadiusMap radius(image1.width(), image1.height());
-  const auto side = 2 * static_cast<std::size_t>(r) + 1;
-  const std::size_t patch = side * side;
   const bool order_test =
       std::isfinite(k) && k > 0.0 && std::abs(k - 1.0) > options.order_min_ratio_step;
+  const bool flat = options.sample == SampleMode::Flat;
+  const int window = std::clamp(options.refine_radius, 1, kMaxRadius);
+  std::array<PixelPair, kMaxSamples> buffer{};
   std::size_t written = 0;
   for (std::size_t i = 0; i < n; ++i) {
     if (ws.state[i] != StateOk) {
       continue;
     }
     KeypointMatch m = matches[i];
-    // Clipping first at the tracker's position (a saturated patch has nothing to align), then
-    // again at the refined one.
+    // Clipping first at the tracker's position (a saturated patch has nothing to align).
     if (clipped(image1, m.x1, m.y1, r, options.black_level, options.saturation_level) ||
         clipped(image2, m.x2, m.y2, r, options.black_level, options.saturation_level)) {
       ++stats.black_or_saturated;
@@ -258,47 +382,59 @@ CorrespondenceStats filterCorrespondences(std::span<const KeypointMatch> matches
       ++stats.refine_failures;
       continue;
     }
-    if (clipped(image1, m.x1, m.y1, r, options.black_level, options.saturation_level) ||
-        clipped(image2, m.x2, m.y2, r, options.black_level, options.saturation_level)) {
-      ++stats.black_or_saturated;
-      continue;
-    }
-    if (order_test) {
-      const double rc1 = radius(m.x1, m.y1);
-      const double rc2 = radius(m.x2, m.y2);
-      if (std::abs(rc1 - rc2) <= options.order_max_radial_change) {
-        double s1 = 0.0;
-        double s2 = 0.0;
-        for (int dy = -r; dy <= r; ++dy) {
-          for (int dx = -r; dx <= r; ++dx) {
-            s1 += static_cast<double>(
-                bilinear(image1, m.x1 + static_cast<float>(dx), m.y1 + static_cast<float>(dy)));
-            s2 += static_cast<double>(
-                bilinear(image2, m.x2 + static_cast<float>(dx), m.y2 + static_cast<float>(dy)));
-          }
-        }
-        const double diff = (s1 - s2) / static_cast<double>(patch);
-        if ((k > 1.0 && diff < -options.order_noise) || (k < 1.0 && diff > options.order_noise)) {
-          ++stats.order_contradictions;
-          continue;
+    std::size_t count = 0;
+    if (flat) {
+      if (!patchInside(m.x1, m.y1, window + 2, image1) ||
+          !patchInside(m.x2, m.y2, window + 2, image2)) {
+        ++stats.border;
+        continue;
+      }
+      count = sampleFlat(image1, image2, m, window, options, radius, buffer);
+      const std::size_t need =
+          options.flat_average ? 1
+                               : static_cast<std::size_t>(std::max(options.flat_min_samples, 1));
+      if (count < need) {
+        ++stats.not_flat;
+        continue;
+      }
+    } else {
+      if (clipped(image1, m.x1, m.y1, r, options.black_level, options.saturation_level) ||
+          clipped(image2, m.x2, m.y2, r, options.black_level, options.saturation_level)) {
+        ++stats.black_or_saturated;
+        continue;
+      }
+      for (int dy = -r; dy <= r; ++dy) {
+        for (int dx = -r; dx <= r; ++dx) {
+          const float px1 = m.x1 + static_cast<float>(dx);
+          const float py1 = m.y1 + static_cast<float>(dy);
+          const float px2 = m.x2 + static_cast<float>(dx);
+          const float py2 = m.y2 + static_cast<float>(dy);
+          buffer[count++] =
+              PixelPair{bilinear(image1, px1, py1), bilinear(image2, px2, py2),
+                        static_cast<float>(radius(px1, py1)), static_cast<float>(radius(px2, py2))};
         }
       }
     }
-    if (written + patch > out.size()) {
+    if (order_test &&
+        std::abs(radius(m.x1, m.y1) - radius(m.x2, m.y2)) <= options.order_max_radial_change) {
+      double s1 = 0.0;
+      double s2 = 0.0;
+      for (std::size_t j = 0; j < count; ++j) {
+        s1 += static_cast<double>(buffer[j].m1);
+        s2 += static_cast<double>(buffer[j].m2);
+      }
+      const double diff = (s1 - s2) / static_cast<double>(count);
+      if ((k > 1.0 && diff < -options.order_noise) || (k < 1.0 && diff > options.order_noise)) {
+        ++stats.order_contradictions;
+        continue;
+      }
+    }
+    if (written + count > out.size()) {
       ++stats.out_of_capacity;
       continue;
     }
-    for (int dy = -r; dy <= r; ++dy) {
-      for (int dx = -r; dx <= r; ++dx) {
-        const float px1 = m.x1 + static_cast<float>(dx);
-        const float py1 = m.y1 + static_cast<float>(dy);
-        const float px2 = m.x2 + static_cast<float>(dx);
-        const float py2 = m.y2 + static_cast<float>(dy);
-        out[written++] =
-            PixelPair{bilinear(image1, px1, py1), bilinear(image2, px2, py2),
-                      static_cast<float>(radius(px1, py1)), static_cast<float>(radius(px2, py2))};
-      }
-    }
+    std::copy_n(buffer.begin(), count, out.begin() + static_cast<std::ptrdiff_t>(written));
+    written += count;
     ++stats.accepted;
   }
   stats.pairs_written = written;

@@ -7,13 +7,22 @@
 //      direction are dropped (blocks with too few moving matches, and matches that barely move,
 //      are left alone: their direction is noise);
 //   3b. (refine) align frame 2's position to frame 1's patch by Lucas-Kanade (see the options);
-//   4. sample a patch around both keypoints (bilinear at the sub-pixel positions); a patch with
-//      any pixel <= black_level or >= saturation_level in either image is dropped;
-//   5. a patch whose mean intensity order contradicts the exposure ratio (k > 1 but M1 < M2 -
+//   4. sample around both keypoints (bilinear at the sub-pixel positions), one of two ways:
+//      Patch: the (2 patch_radius + 1)^2 patch centred on the keypoint; a patch with any pixel
+//        <= black_level or >= saturation_level in either image is dropped;
+//      Flat (default): the flat_samples pixels of the refinement window whose intensity
+//        gradient (in both images) is smallest and at most flat_max_gradient; a keypoint sits on
+//        the strongest gradients of its neighbourhood, where a position error of a tenth of a
+//        pixel changes the sample by several grey levels, while on a flat pixel next to it the
+//        same error changes nothing. Clipped pixels are skipped one by one; a match with fewer
+//        than flat_min_samples usable pixels is dropped (not_flat); optionally their mean is
+//        written as one sample (flat_average);
+//   5. a match whose mean sample intensity order contradicts the exposure ratio (k > 1 but M1 < M2
+//   -
 //      order_noise, or the reverse) is dropped — only where the vignette cannot explain it
 //      (|R1 - R2| <= order_max_radial_change) and k differs from 1 by more than
 //      order_min_ratio_step;
-//   6. one PixelPair per patch pixel, radii from the RadiusMap, into the caller's span.
+//   6. one PixelPair per sampled pixel, radii from the RadiusMap, into the caller's span.
 //
 // Thread-safety: pure function; the workspace belongs to the caller.
 
@@ -36,8 +45,21 @@ struct KeypointMatch {
   float y2 = 0.0F;
 };
 
+enum class SampleMode { Patch, Flat };
+
 struct CorrespondenceOptions {
-  int patch_radius = 1;       // patch is (2r + 1)^2: 1 -> 3x3, 2 -> 5x5
+  SampleMode sample = SampleMode::Flat;
+  int patch_radius = 1;  // Patch: (2r + 1)^2 pixels, 1 -> 3x3, 2 -> 5x5
+  // Flat: pixels per match, chosen in the (2 refine_radius + 1)^2 window (refine_radius <= 8).
+  int flat_samples = 9;
+  int flat_min_samples = 3;
+  double flat_max_gradient = 4.0;  // grey levels per pixel (central differences, both images)
+  // Flat: write one PixelPair per match, the mean of its flat samples within flat_spread grey
+  // levels of their median M1 (one flat region), instead of every sample. Less noise per
+  // sample, but measured worse on autoexp seed 1 (response 8.2 % vs 3.5 %: 10x fewer samples,
+  // and the brighter flat regions, noisier in grey levels, fail the spread test); off.
+  bool flat_average = false;
+  double flat_spread = 4.0;
   double sigma_factor = 2.0;  // displacement outliers beyond mean + factor x sigma
   int blocks_x = 4;           // block grid for the motion-direction test
   int blocks_y = 4;
@@ -72,10 +94,16 @@ struct CorrespondenceStats {
   std::size_t black_or_saturated = 0;
   std::size_t order_contradictions = 0;
   std::size_t refine_failures = 0;
+  std::size_t not_flat = 0;         // Flat: too few flat, unclipped pixels near the keypoint
   std::size_t out_of_capacity = 0;  // accepted but no room left in the output span
   std::size_t accepted = 0;         // matches whose patch was written
-  std::size_t pairs_written = 0;    // PixelPairs written (accepted x patch size)
+  std::size_t pairs_written = 0;    // PixelPairs written (<= accepted x samplesPerMatch)
+
+  CorrespondenceStats& operator+=(const CorrespondenceStats& o);
 };
+
+// The most PixelPairs one match writes (size the output span with it).
+std::size_t samplesPerMatch(const CorrespondenceOptions& options);
 
 // Scratch reused across calls (grows to the largest match count, then no allocation).
 struct CorrespondenceWorkspace {

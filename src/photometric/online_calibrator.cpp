@@ -24,19 +24,6 @@ double ratioOf(const CalibrationFrame& a, const CalibrationFrame& b) {
   return a.exposure_ms / b.exposure_ms;
 }
 
-void addStats(CorrespondenceStats& sum, const CorrespondenceStats& s) {
-  sum.input += s.input;
-  sum.border += s.border;
-  sum.displacement_outliers += s.displacement_outliers;
-  sum.direction_outliers += s.direction_outliers;
-  sum.black_or_saturated += s.black_or_saturated;
-  sum.order_contradictions += s.order_contradictions;
-  sum.refine_failures += s.refine_failures;
-  sum.out_of_capacity += s.out_of_capacity;
-  sum.accepted += s.accepted;
-  sum.pairs_written += s.pairs_written;
-}
-
 }  // namespace
 
 const char* toString(CalibrationState s) {
@@ -162,7 +149,7 @@ std::size_t OnlineCalibrator::filterInto(const HistoryEntry& a, const HistoryEnt
   co.refine = co.refine && refine;
   const CorrespondenceStats s = filterCorrespondences(matches_, a.frame.raw.view(),
                                                       b.frame.raw.view(), k, out, co, &corr_ws_);
-  addStats(stats_.correspondences, s);
+  stats_.correspondences += s;
   return s.accepted >= static_cast<std::size_t>(config_.min_pair_matches) ? s.pairs_written : 0;
 }
 
@@ -247,6 +234,13 @@ bool OnlineCalibrator::estimate() {
   model_.has_estimate = true;
   ++stats_.estimates;
   return true;
+}
+
+bool OnlineCalibrator::enoughSetsToValidate() const {
+  const std::size_t need = config_.min_sets_to_validate;
+  return response_store_.sets.size() >= std::min(need, response_store_.capacity) &&
+         (!config_.estimate_vignette ||
+          vignette_store_.sets.size() >= std::min(need, vignette_store_.capacity));
 }
 
 void OnlineCalibrator::reopen() {
@@ -376,7 +370,10 @@ CalibratorUpdate OnlineCalibrator::process(const CalibrationFrame& frame) {
         const double e = err ? *err : std::numeric_limits<double>::infinity();
         ++stats_.validation_pairs;
         stats_.last_validation_error = e;
-        const ValidationState vs = validator_.push(e);
+        // While estimating, the run of good predictions only counts once both fits have their
+        // minimum data (CalibratorConfig::min_sets_to_validate).
+        const bool counts = state_ != CalibrationState::Estimating || enoughSetsToValidate();
+        const ValidationState vs = counts ? validator_.push(e) : ValidationState::Collecting;
         stats_.median_validation_error = validator_.medianError();
         if (vs == ValidationState::Failed) {
           if (state_ == CalibrationState::Estimating) {

@@ -84,11 +84,15 @@ struct CalibratorConfig {
   int max_feature_level = 7;
   std::size_t response_sets = 48;    // frame pairs kept for the response fit (oldest replaced)
   std::size_t vignette_sets = 48;    // ... for the vignette fit
-  std::size_t pairs_per_set = 4608;  // PixelPairs per stored pair (512 matches x 3x3 patch)
+  std::size_t pairs_per_set = 4608;  // PixelPairs per stored pair (512 matches x 9 samples)
   CorrespondenceOptions correspondences;
   ResponseEstimationOptions response;
   VignetteEstimationOptions vignette;
   ValidatorConfig validation;
+  // Validation may freeze an estimate only once this many frame pairs were stored for each fit
+  // (a run of good ratio predictions early in a sequence says little: measured on autoexp
+  // seed 2, validation at frame 95 on 2 response pairs froze a vignette 4.4 % off).
+  std::size_t min_sets_to_validate = 24;
   bool estimate_vignette = true;
   // Response model Emor: fit the forward EMoR model (emor.txt, see estimateForwardEmorResponse)
   // instead of the inverse basis given to configure(). Path "" = <shared data>/emor/emor.txt;
@@ -202,6 +206,7 @@ class OnlineCalibrator {
   // Frames back of the vignette / validation partner of cur (0: none).
   int farPartner(const HistoryEntry& cur);
   bool estimate();
+  [[nodiscard]] bool enoughSetsToValidate() const;
   void reopen();
 
   CalibratorConfig config_;

@@ -22,14 +22,15 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using ::testing::HasSubstr;
 
-// Regression bounds on this sequence (autoexp, seed 2, 320x240, 300 frames), a little above what
-// the estimator reaches today (measured 2026-12-14: response 3.7 %, vignette 5.8 %, exposure
-// 14.8 %, re-check median 1.3 %). They are NOT the 1 % bars of DESIGN.md §9, which the
-// calibration does not meet yet (docs/CALIBRATION.md, issue 5).
+// Regression bounds on this sequence (autoexp, seed 2, 320x240, 300 frames), above what the
+// estimator reaches today with a margin for other floating-point rounding (aarch64's FMA):
+// measured 2026-12-14 with flat sampling: validated at frame 192, response 3.9 %, vignette
+// 1.3 %, exposure 1.0 %, re-check median 0.2 % (before it: 3.7 %, 5.8 %, 14.8 %, 1.3 %, not
+// validated). The response is NOT at the 1 % bar of DESIGN.md §9 (docs/CALIBRATION.md, issue 5).
 constexpr double kMaxResponseRmsePct = 5.0;
-constexpr double kMaxVignetteRmsePct = 7.5;
-constexpr double kMaxExposureRmsePct = 18.0;
-constexpr double kMaxRecheckMedianError = 0.02;
+constexpr double kMaxVignetteRmsePct = 2.5;
+constexpr double kMaxExposureRmsePct = 2.0;
+constexpr double kMaxRecheckMedianError = 0.01;
 
 json readJson(const fs::path& p) {
   std::ifstream in(p);
@@ -74,7 +75,11 @@ class CalibrateCli : public lumaslam::testing::CliTest {
   const fs::path seq_ = sequence();
 };
 
-TEST_F(CalibrateCli, WritesDsoReadableFilesCloseToTheTruth) {
+// Long accuracy runs: suites named *Accuracy are skipped by the sanitizer and emulator runs
+// (CMakePresets.json); the dev build runs them.
+class CalibrateCliAccuracy : public CalibrateCli {};
+
+TEST_F(CalibrateCliAccuracy, WritesDsoReadableFilesCloseToTheTruth) {
   const fs::path out = dir_ / "calib";
   const auto o = run({"calibrate", "--source", "dataset:" + seq_.string(), "--out", out.string(),
                       "--truth", seq_.string()});
@@ -104,6 +109,7 @@ TEST_F(CalibrateCli, WritesDsoReadableFilesCloseToTheTruth) {
   const json c = readJson(out / "calibration.json");
   EXPECT_EQ(c["frames"], 300);
   EXPECT_TRUE(c["has_estimate"].get<bool>());
+  EXPECT_EQ(c["state"], "validated");
   EXPECT_GT(c["response_pairs"].get<int>(), 10);
   EXPECT_GT(c["vignette_pairs"].get<int>(), 10);
   EXPECT_GT(c["correspondences"]["accepted"].get<int>(), 1000);
@@ -113,7 +119,8 @@ TEST_F(CalibrateCli, WritesDsoReadableFilesCloseToTheTruth) {
             k["accepted"].get<long>() + k["border"].get<long>() +
                 k["displacement_outliers"].get<long>() + k["direction_outliers"].get<long>() +
                 k["black_or_saturated"].get<long>() + k["order_contradictions"].get<long>() +
-                k["refine_failures"].get<long>() + k["out_of_capacity"].get<long>());
+                k["refine_failures"].get<long>() + k["not_flat"].get<long>() +
+                k["out_of_capacity"].get<long>());
   EXPECT_EQ(k["out_of_capacity"], 0);  // the stores are sized for every tracked feature
   EXPECT_TRUE(c["vignette"]["corner"].get<double>() < 1.0);
   const json& e = c["truth_errors"];
@@ -139,12 +146,12 @@ TEST_F(CalibrateCli, WritesDsoReadableFilesCloseToTheTruth) {
               e["vignette_rmse_pct"].get<double>(), 0.05);
 }
 
-TEST_F(CalibrateCli, IsDeterministic) {
+TEST_F(CalibrateCliAccuracy, IsDeterministic) {
   const fs::path a = dir_ / "a";
   const fs::path b = dir_ / "b";
   for (const auto& out : {a, b}) {
     const auto o = run({"calibrate", "--source", "dataset:" + seq_.string(), "--out", out.string(),
-                        "--max-frames", "120", "-q"});
+                        "--max-frames", "180", "-q"});
     ASSERT_EQ(o.exit_code, 0) << o.err;
   }
   EXPECT_EQ(slurp(a / "pcalib.txt"), slurp(b / "pcalib.txt"));

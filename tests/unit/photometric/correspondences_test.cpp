@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include <gtest/gtest.h>
 
@@ -63,8 +64,13 @@ bool inWindow(const KeypointMatch& m) {
   return m.x1 >= 196.0F && m.x1 < 244.0F && m.y1 >= 96.0F && m.y1 < 144.0F;
 }
 
-TEST(Correspondences, EachRejectionFiresAndGoodMatchesSurvive) {
+class CorrespondencesBySampleMode : public ::testing::TestWithParam<SampleMode> {};
+
+TEST_P(CorrespondencesBySampleMode, EachRejectionFiresAndGoodMatchesSurvive) {
   const Scene scene;
+  CorrespondenceOptions opt;
+  opt.sample = GetParam();
+  const bool flat = opt.sample == SampleMode::Flat;
   std::vector<KeypointMatch> matches = goodMatches();
   const std::size_t good = matches.size();
   const auto in_window =
@@ -85,7 +91,7 @@ TEST(Correspondences, EachRejectionFiresAndGoodMatchesSurvive) {
   std::vector<PixelPair> out(matches.size() * 9);
   CorrespondenceWorkspace ws;
   const CorrespondenceStats stats = filterCorrespondences(
-      matches, scene.image1.view(), scene.image2.view(), kRatio, out, {}, &ws);
+      matches, scene.image1.view(), scene.image2.view(), kRatio, out, opt, &ws);
   EXPECT_EQ(stats.input, matches.size());
   EXPECT_EQ(stats.border, 4U);
   EXPECT_EQ(stats.displacement_outliers, 5U);
@@ -93,13 +99,21 @@ TEST(Correspondences, EachRejectionFiresAndGoodMatchesSurvive) {
   EXPECT_GE(stats.black_or_saturated, in_window);
   EXPECT_EQ(stats.order_contradictions, 0U);
   // Sub-pixel refinement (on by default) may drop a few good matches it cannot align.
-  EXPECT_EQ(stats.accepted + stats.black_or_saturated + stats.refine_failures, good);
+  EXPECT_EQ(stats.accepted + stats.black_or_saturated + stats.refine_failures + stats.not_flat,
+            good);
   EXPECT_LE(stats.refine_failures, good / 20);
   EXPECT_EQ(stats.input, stats.accepted + stats.border + stats.displacement_outliers +
                              stats.direction_outliers + stats.black_or_saturated +
-                             stats.order_contradictions + stats.refine_failures +
+                             stats.order_contradictions + stats.refine_failures + stats.not_flat +
                              stats.out_of_capacity);
-  EXPECT_EQ(stats.pairs_written, 9 * stats.accepted);
+  if (flat) {
+    EXPECT_LE(stats.pairs_written, 9 * stats.accepted);
+    EXPECT_GE(stats.pairs_written, 3 * stats.accepted);
+    EXPECT_GT(stats.accepted, good / 2);
+  } else {
+    EXPECT_EQ(stats.not_flat, 0U);
+    EXPECT_EQ(stats.pairs_written, 9 * stats.accepted);
+  }
   // The samples are photometrically consistent: g(M1) / g(M2) ~ k, radii match positions.
   std::vector<double> ratios;
   const RadiusMap radius(kW, kH);
@@ -115,9 +129,56 @@ TEST(Correspondences, EachRejectionFiresAndGoodMatchesSurvive) {
   std::nth_element(ratios.begin(), ratios.begin() + static_cast<std::ptrdiff_t>(ratios.size() / 2),
                    ratios.end());
   EXPECT_NEAR(ratios[ratios.size() / 2], kRatio, 0.02 * kRatio);
-  EXPECT_NEAR(static_cast<double>(out[4].r1),
-              radius(static_cast<double>(matches[0].x1), static_cast<double>(matches[0].y1)),
-              1e-5);  // patch centre of match 0
+  if (!flat) {
+    EXPECT_NEAR(static_cast<double>(out[4].r1),
+                radius(static_cast<double>(matches[0].x1), static_cast<double>(matches[0].y1)),
+                1e-5);  // patch centre of match 0
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Modes, CorrespondencesBySampleMode,
+                         ::testing::Values(SampleMode::Patch, SampleMode::Flat),
+                         [](const ::testing::TestParamInfo<SampleMode>& mode) {
+                           return mode.param == SampleMode::Flat ? "Flat" : "Patch";
+                         });
+
+// The reason for flat sampling: with the frame-2 position a fraction of a pixel off (as a
+// tracker leaves it without refinement), samples on the keypoint's gradients disagree with the
+// truth by several grey levels, flat samples next to it barely.
+TEST(Correspondences, FlatSamplesAreInsensitiveToAPositionError) {
+  const Scene scene;
+  std::vector<KeypointMatch> matches = goodMatches();
+  for (KeypointMatch& m : matches) {
+    m.x2 += 0.35F;
+    m.y2 -= 0.25F;
+  }
+  const auto spread = [&](SampleMode mode, bool average = false) {
+    CorrespondenceOptions opt;
+    opt.sample = mode;
+    opt.flat_average = average;
+    opt.refine = false;
+    std::vector<PixelPair> out(matches.size() * samplesPerMatch(opt));
+    const auto stats =
+        filterCorrespondences(matches, scene.image1.view(), scene.image2.view(), kRatio, out, opt);
+    EXPECT_GT(stats.accepted, matches.size() / 3);
+    // Error of M1 against its prediction from M2 with the true response: f(k g(M2)).
+    double ss = 0.0;
+    for (std::size_t i = 0; i < stats.pairs_written; ++i) {
+      const double pred = static_cast<double>(
+          scene.response.forward(static_cast<float>(kRatio) * scene.response.inverse(out[i].m2)));
+      ss += (static_cast<double>(out[i].m1) - pred) * (static_cast<double>(out[i].m1) - pred);
+    }
+    return std::sqrt(ss / static_cast<double>(std::max<std::size_t>(stats.pairs_written, 1)));
+  };
+  const double patch = spread(SampleMode::Patch);
+  const double flat = spread(SampleMode::Flat);
+  const double mean = spread(SampleMode::Flat, true);
+  std::printf(
+      "grey RMS vs truth with a 0.43 px position error: patch %.2f, flat %.2f, flat mean %.2f\n",
+      patch, flat, mean);
+  EXPECT_LT(mean, 0.4 * patch) << "patch " << patch << " flat mean " << mean;
+  EXPECT_GT(patch, 1.5) << "the planted position error should show on the patch samples";
+  EXPECT_LT(flat, 0.4 * patch) << "patch " << patch << " flat " << flat;
 }
 
 TEST(Correspondences, OrderContradictingTheExposureRatioIsRejected) {
@@ -130,6 +191,7 @@ TEST(Correspondences, OrderContradictingTheExposureRatioIsRejected) {
   }
   std::vector<PixelPair> out(matches.size() * 25);
   CorrespondenceOptions opt;
+  opt.sample = SampleMode::Patch;
   opt.patch_radius = 2;
   // Frame 2 is the darker one, but we claim k = 1.5 for (2, 1): every usable patch contradicts.
   const auto stats =
@@ -147,11 +209,17 @@ TEST(Correspondences, OutputCapacityIsRespected) {
   const Scene scene;
   const std::vector<KeypointMatch> matches = goodMatches();
   std::vector<PixelPair> out(9 * 10 + 5);
+  CorrespondenceOptions patch;
+  patch.sample = SampleMode::Patch;
   const auto stats =
-      filterCorrespondences(matches, scene.image1.view(), scene.image2.view(), kRatio, out);
+      filterCorrespondences(matches, scene.image1.view(), scene.image2.view(), kRatio, out, patch);
   EXPECT_EQ(stats.accepted, 10U);
   EXPECT_EQ(stats.pairs_written, 90U);
   EXPECT_GT(stats.out_of_capacity, 0U);
+  const auto flat =
+      filterCorrespondences(matches, scene.image1.view(), scene.image2.view(), kRatio, out);
+  EXPECT_LE(flat.pairs_written, out.size());
+  EXPECT_GT(flat.out_of_capacity, 0U);
   // Nothing in, nothing out.
   const auto empty =
       filterCorrespondences({}, scene.image1.view(), scene.image2.view(), kRatio, out);

@@ -38,7 +38,7 @@ TEST(ImageList, ParsesAndRejects) {
   EXPECT_FALSE(parseImageList("A.png 1\n", "one.txt"));
 }
 
-TEST(HdrConsistency, EstimatedResponseBeatsLinearAndGammaOnEveryScene) {
+TEST(HdrConsistency, TaipeiBeatsLinearAndGammaOthersDoNotRegress) {
   const std::string inv_path = sharedData("emor/invemor.txt");
   LUMASLAM_REQUIRE_SHARED_FILE(inv_path);
   auto inv = readInvEmor(inv_path);

@@ -83,10 +83,12 @@ E2eResult runSequence(std::uint64_t seed, int frames) {
   return out;
 }
 
-TEST(OnlineCalibrationE2e, AutoExposureSequenceAgainstTruth) {
+TEST(OnlineCalibrationAccuracy, AutoExposureSequenceAgainstTruth) {
   const E2eResult r = runSequence(1, 360);
-  EXPECT_LE(r.response_pct, 6.5);   // measured 5.5 % (before: ~20 %)
-  EXPECT_LE(r.vignette_pct, 5.75);  // measured 4.75 %
+  // Measured 2026-12-14 with flat sampling: response 4.0 %, vignette 2.4 %, not validated
+  // within the 360 frames (before it: 5.5 %, 4.75 %; before the LK refinement ~20 %).
+  EXPECT_LE(r.response_pct, 5.5);
+  EXPECT_LE(r.vignette_pct, 3.5);
 }
 
 }  // namespace

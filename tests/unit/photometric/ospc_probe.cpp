@@ -97,6 +97,28 @@ int main(int argc, char** argv) {
   // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* n = std::getenv("PROBE_PATCH")) {
     cc.correspondences.patch_radius = std::atoi(n);
+    cc.correspondences.sample = ph::SampleMode::Patch;
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_FLAT_GRAD")) {
+    cc.correspondences.flat_max_gradient = std::atof(n);
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_SETS")) {
+    cc.vignette_sets = static_cast<std::size_t>(std::atoi(n));
+    cc.response_sets = cc.vignette_sets;
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_MINSETS")) {
+    cc.min_sets_to_validate = static_cast<std::size_t>(std::atoi(n));
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_FLAT_AVG")) {
+    cc.correspondences.flat_average = std::atoi(n) != 0;
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_FLAT_N")) {
+    cc.correspondences.flat_samples = std::atoi(n);
   }
   // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* lvl = std::getenv("PROBE_LEVEL")) {
@@ -168,7 +190,7 @@ int main(int argc, char** argv) {
   std::printf("corr: in %zu border %zu disp %zu dir %zu clip %zu order %zu cap %zu acc %zu\n",
               cs.input, cs.border, cs.displacement_outliers, cs.direction_outliers,
               cs.black_or_saturated, cs.order_contradictions, cs.out_of_capacity, cs.accepted);
-  std::printf("refine failures %zu\n", cs.refine_failures);
+  std::printf("refine failures %zu not flat %zu\n", cs.refine_failures, cs.not_flat);
   report("estimate", cal.model().response, cal.model().vignette);
 
   // Sample diagnostics: m2 measured vs the m2 the truth predicts from m1.

@@ -114,7 +114,11 @@ TEST(QuadraticResponse, RecoversAQuadraticTruthInClosedForm) {
 
 // Decides the default model (recorded in response_estimation.h): every model and residual form
 // on the same synthetic data, over random EMoR truths and the real ShutTUM curves.
-TEST_F(ResponseEstimation, ModelComparison) {
+// Long accuracy runs: suites named *Accuracy are skipped by the sanitizer and emulator runs
+// (CMakePresets.json); the dev build runs them.
+class ResponseEstimationAccuracy : public ResponseEstimation {};
+
+TEST_F(ResponseEstimationAccuracy, ModelComparison) {
   std::vector<Response> truths = test::randomEmorResponses(emor_, 8, 5);
   for (int cam = 1; cam <= 4; ++cam) {
     if (auto r = test::readGamma(gammaPath(cam))) {

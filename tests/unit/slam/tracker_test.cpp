@@ -270,7 +270,7 @@ void print(const std::string& what, const SequenceFigures& f) {
 // (levels 0-2 at 1.5 px: 96.6 %), age >= 10 against the first observation 97.4 %; autoexp
 // 736, 13, 241 (min 166), 95.5 % (90.9 %), 92.9 %. Before the guided search (re-detection):
 // const 236, 2, 4; autoexp 189, 1, 2.
-TEST(Tracker, TracksSimulatedSequencesLongAndConsistentlyWithTheGroundTruth) {
+TEST(TrackerAccuracy, TracksSimulatedSequencesLongAndConsistentlyWithTheGroundTruth) {
   const SequenceFigures c = measure("const", 3, 60, true);
   RecordProperty("const_tracked_per_frame", static_cast<int>(c.tracked_per_frame));
   RecordProperty("const_live_age_median", static_cast<int>(c.live_age_median));
