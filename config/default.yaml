@@ -43,6 +43,10 @@ photometric:
   persist: true           # save the validated calibration in <out>/photometric and start from
                           # it next time (re-checked against the first frames)
 
+features:
+  track: auto             # ORB tracking on the tracking thread: auto (when --photometric online
+                          # needs the tracks) or always (max_features: photometric.max_features)
+
 player:
   realtime: false         # pace dataset playback at the recorded frame rate (drops instead of lagging)
   max_frames: 0           # 0: the whole sequence

@@ -260,6 +260,11 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.rejectUnknown();
   }
   {
+    Section s = top.child("features");
+    s.choice<bool>("track", {{"auto", false}, {"always", true}}, &cfg.features.always);
+    s.rejectUnknown();
+  }
+  {
     Section s = top.child("player");
     s.boolean("realtime", &cfg.player.realtime);
     s.integer("max_frames", std::int64_t{0}, std::int64_t{1} << 40, &cfg.player.max_frames);

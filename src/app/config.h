@@ -60,6 +60,12 @@ struct AppConfig {
     int max_features = 600;              // ORB features tracked per frame
     bool persist = true;  // save the validated calibration under <out>/photometric, reuse it
   } calibration;
+  // ORB feature tracking on the tracking thread (src/slam/features).
+  struct Features {
+    // auto: only when the inline calibration consumes the tracks; always: also without it
+    // (what the SLAM stages will need; today it measures the tracking cost on its own).
+    bool always = false;
+  } features;
   struct Player {
     bool realtime = false;
     std::int64_t max_frames = 0;

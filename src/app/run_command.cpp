@@ -313,7 +313,7 @@ int runCommand(const RunOptions& options) {
   pipeline::FrontEndConfig fe;
   fe.width = ds.width();
   fe.height = ds.height();
-  if (online) {
+  if (online || cfg->features.always) {
     features::TrackerConfig tc;
     tc.orb.max_features = cfg->calibration.max_features;
     tc.max_tracks = cfg->calibration.max_features;
@@ -433,6 +433,9 @@ int runCommand(const RunOptions& options) {
   j["photometric"] = {{"normalize_exposure", cfg->calibration.normalize_exposure},
                       {"tables_swapped", photometric.swaps()},
                       {"last_tables_version", photometric.current().version}};
+  j["features"] = {{"tracking", frontend.tracker() != nullptr},
+                   {"tracked_features", frontend.trackedFeatures()},
+                   {"tracking_errors", frontend.trackingErrors()}};
   if (online) {
     const photometric::OnlineCalibrator& cal = calibration.calibrator();
     const pipeline::CalibrationSnapshot snap = calibration.snapshot();

@@ -165,6 +165,38 @@ TEST_F(RunCli, OnlinePhotometricOnTooShortASequenceWritesNoCalibration) {
   EXPECT_FALSE(fs::exists(out / "photometric" / "pcalib.txt"));
 }
 
+// features.track: always runs the ORB tracker without the calibration (and reports it); the
+// default tracks only for --photometric online.
+TEST_F(RunCli, FeatureTrackingAlwaysRunsWithoutCalibration) {
+  const fs::path seq = dir_ / "seq";
+  Outcome o = run({"sim", "--preset", "const", "--frames", "6", "--width", "320", "--height", "240",
+                   "--out", seq.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  const fs::path cfg = dir_ / "track.yaml";
+  std::ofstream(cfg) << "features:\n  track: always\n";
+  const fs::path tracked = dir_ / "tracked";
+  o = run({"run", "--source", "dataset:" + seq.string(), "--photometric", "off", "--config",
+           cfg.string(), "--out", tracked.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  auto j = stats(tracked);
+  EXPECT_TRUE(j["features"]["tracking"].get<bool>());
+  EXPECT_GT(j["features"]["tracked_features"].get<long>(), 6 * 50);
+  EXPECT_EQ(j["features"]["tracking_errors"], 0);
+  EXPECT_TRUE(j["calibration"].is_null());
+  const fs::path plain = dir_ / "plain";
+  o = run({"run", "--source", "dataset:" + seq.string(), "--photometric", "off", "--out",
+           plain.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  j = stats(plain);
+  EXPECT_FALSE(j["features"]["tracking"].get<bool>());
+  EXPECT_EQ(j["features"]["tracked_features"], 0);
+  std::ofstream(cfg) << "features:\n  track: sometimes\n";
+  o = run({"run", "--source", "dataset:" + seq.string(), "--config", cfg.string(), "--out",
+           (dir_ / "bad").string(), "-q"});
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_THAT(o.err, HasSubstr("features.track"));
+}
+
 TEST_F(RunCli, CorruptImageMidRunStopsWithInputErrorAndValidStats) {
   const fs::path tum = makeTum(12);
   std::ofstream(tum / "images" / "00006.png", std::ios::trunc) << "not a png";
