@@ -176,8 +176,7 @@ bool OnlineCalibrator::addPairSet(const HistoryEntry& a, const HistoryEntry& b, 
   return true;
 }
 
-double OnlineCalibrator::pairRatio(const HistoryEntry& /*a*/, const HistoryEntry& /*b*/,
-                                   std::span<const PixelPair> px) {
+double OnlineCalibrator::pairRatio(std::span<const PixelPair> px) {
   auto r = estimateExposureRatio(px, model_.response, model_.vignette, RatioOptions{}, &ratio_ws_);
   return r ? r->k : kNaN;
 }
@@ -288,7 +287,7 @@ CalibratorUpdate OnlineCalibrator::process(const CalibrationFrame& frame) {
     const std::size_t n = filterInto(cur, *prev, ratioOf(cur.frame, prev->frame), scratch_pairs_,
                                      config_.refine_exposure_pairs);
     if (n > 0) {
-      const double k = pairRatio(cur, *prev, std::span<const PixelPair>(scratch_pairs_).first(n));
+      const double k = pairRatio(std::span<const PixelPair>(scratch_pairs_).first(n));
       prev_log_ratio = std::isfinite(k) && k > 0.0 ? std::log(k) : kNaN;
     }
   }

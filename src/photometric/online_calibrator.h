@@ -202,7 +202,8 @@ class OnlineCalibrator {
   bool addPairSet(const HistoryEntry& a, const HistoryEntry& b, double k, SampleStore& store);
   std::size_t filterInto(const HistoryEntry& a, const HistoryEntry& b, double k,
                          std::span<PixelPair> out, bool refine = true);
-  double pairRatio(const HistoryEntry& a, const HistoryEntry& b, std::span<const PixelPair> px);
+  // Exposure ratio of a frame pair estimated from its samples with the current model (NaN: none).
+  double pairRatio(std::span<const PixelPair> px);
   // Frames back of the vignette / validation partner of cur (0: none).
   int farPartner(const HistoryEntry& cur);
   bool estimate();

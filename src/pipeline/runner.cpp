@@ -117,13 +117,6 @@ Result<std::unique_ptr<Runner>> Runner::create(FramePool& pool, FrameSource& sou
   if (config.ring_capacity < 2) {
     return usageError("runner: ring_capacity must be >= 2");
   }
-  const std::uint32_t need = minPoolSlots(config.ring_capacity, stages.size());
-  if (pool.size() < need) {
-    spdlog::warn(
-        "runner: frame pool has {} slots, {} needed for full rings; expect "
-        "pool-exhausted drops when the stages lag",
-        pool.size(), need);
-  }
   return std::unique_ptr<Runner>(new Runner(pool, source, stages, std::move(config)));
 }
 
@@ -366,6 +359,14 @@ Result<void> Runner::start() {
     return usageError("runner: already running");
   }
   sync_ = false;
+  // Only threads fill the rings; runSync() holds one frame at a time.
+  if (const std::uint32_t need = minPoolSlots(config_.ring_capacity, num_stages_);
+      pool_.size() < need) {
+    spdlog::warn(
+        "runner: frame pool has {} slots, {} needed for full rings; expect "
+        "pool-exhausted drops when the stages lag",
+        pool_.size(), need);
+  }
   if (Result<void> r = source_.start(); !r) {
     return r;
   }
