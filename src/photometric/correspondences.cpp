@@ -139,9 +139,21 @@ bool supportClipped(ImageView<const std::uint8_t> img, float x, float y, int lo,
   return false;
 }
 
+// The sample at offset (dx, dy) from both keypoints (bilinear values, radii).
+PixelPair sampleAt(ImageView<const std::uint8_t> img1, ImageView<const std::uint8_t> img2,
+                   const KeypointMatch& m, int dx, int dy, const RadiusMap& radius) {
+  const float x1 = m.x1 + static_cast<float>(dx);
+  const float y1 = m.y1 + static_cast<float>(dy);
+  const float x2 = m.x2 + static_cast<float>(dx);
+  const float y2 = m.y2 + static_cast<float>(dy);
+  return PixelPair{bilinear(img1, x1, y1), bilinear(img2, x2, y2),
+                   static_cast<float>(radius(x1, y1)), static_cast<float>(radius(x2, y2))};
+}
+
 // Flat sampling: the flattest unclipped pixels of the (2 window + 1)^2 window around the match
-// (the larger of the two images' gradients ranks a pixel) into out; returns how many. The
-// caller checked that the window plus its gradient and bilinear support is inside both images.
+// (the larger of the two images' gradients ranks a pixel) into out; returns how many, 0 when
+// fewer than flat_min_samples qualify (or, averaging, lie in the median's region). The caller
+// checked that the window plus its gradient and bilinear support is inside both images.
 std::size_t sampleFlat(ImageView<const std::uint8_t> img1, ImageView<const std::uint8_t> img2,
                        const KeypointMatch& m, int window, const CorrespondenceOptions& o,
                        const RadiusMap& radius, std::array<PixelPair, kMaxSamples>& out) {
@@ -174,15 +186,14 @@ std::size_t sampleFlat(ImageView<const std::uint8_t> img1, ImageView<const std::
   };
   std::partial_sort(cand.begin(), cand.begin() + static_cast<std::ptrdiff_t>(keep),
                     cand.begin() + static_cast<std::ptrdiff_t>(n), by_gradient);
-  for (std::size_t j = 0; j < keep; ++j) {
-    const float x1 = m.x1 + static_cast<float>(cand[j].dx);
-    const float y1 = m.y1 + static_cast<float>(cand[j].dy);
-    const float x2 = m.x2 + static_cast<float>(cand[j].dx);
-    const float y2 = m.y2 + static_cast<float>(cand[j].dy);
-    out[j] = PixelPair{bilinear(img1, x1, y1), bilinear(img2, x2, y2),
-                       static_cast<float>(radius(x1, y1)), static_cast<float>(radius(x2, y2))};
+  const auto min_samples = static_cast<std::size_t>(std::max(o.flat_min_samples, 1));
+  if (keep < min_samples) {
+    return 0;
   }
-  if (!o.flat_average || keep == 0) {
+  for (std::size_t j = 0; j < keep; ++j) {
+    out[j] = sampleAt(img1, img2, m, cand[j].dx, cand[j].dy, radius);
+  }
+  if (!o.flat_average) {
     return keep;
   }
   // One sample: the mean of the pixels of the median's flat region.
@@ -204,7 +215,7 @@ std::size_t sampleFlat(ImageView<const std::uint8_t> img1, ImageView<const std::
       ++used;
     }
   }
-  if (used < static_cast<std::size_t>(std::max(o.flat_min_samples, 1))) {
+  if (used < min_samples) {
     return 0;
   }
   const auto inv = 1.0 / static_cast<double>(used);
@@ -390,10 +401,7 @@ CorrespondenceStats filterCorrespondences(std::span<const KeypointMatch> matches
         continue;
       }
       count = sampleFlat(image1, image2, m, window, options, radius, buffer);
-      const std::size_t need =
-          options.flat_average ? 1
-                               : static_cast<std::size_t>(std::max(options.flat_min_samples, 1));
-      if (count < need) {
+      if (count == 0) {
         ++stats.not_flat;
         continue;
       }
@@ -405,13 +413,7 @@ CorrespondenceStats filterCorrespondences(std::span<const KeypointMatch> matches
       }
       for (int dy = -r; dy <= r; ++dy) {
         for (int dx = -r; dx <= r; ++dx) {
-          const float px1 = m.x1 + static_cast<float>(dx);
-          const float py1 = m.y1 + static_cast<float>(dy);
-          const float px2 = m.x2 + static_cast<float>(dx);
-          const float py2 = m.y2 + static_cast<float>(dy);
-          buffer[count++] =
-              PixelPair{bilinear(image1, px1, py1), bilinear(image2, px2, py2),
-                        static_cast<float>(radius(px1, py1)), static_cast<float>(radius(px2, py2))};
+          buffer[count++] = sampleAt(image1, image2, m, dx, dy, radius);
         }
       }
     }

@@ -17,10 +17,9 @@
 //        same error changes nothing. Clipped pixels are skipped one by one; a match with fewer
 //        than flat_min_samples usable pixels is dropped (not_flat); optionally their mean is
 //        written as one sample (flat_average);
-//   5. a match whose mean sample intensity order contradicts the exposure ratio (k > 1 but M1 < M2
-//   -
-//      order_noise, or the reverse) is dropped — only where the vignette cannot explain it
-//      (|R1 - R2| <= order_max_radial_change) and k differs from 1 by more than
+//   5. a match whose mean sample intensity order contradicts the exposure ratio (k > 1 but
+//      M1 < M2 - order_noise, or the reverse) is dropped, only where the vignette cannot
+//      explain it (|R1 - R2| <= order_max_radial_change) and k differs from 1 by more than
 //      order_min_ratio_step;
 //   6. one PixelPair per sampled pixel, radii from the RadiusMap, into the caller's span.
 //
