@@ -4,8 +4,12 @@
 // The kernel reads 0.3 MB of pixels and 1.2 MB of 1/V map and writes 1.2 MB: it moves ~2.3x the
 // float memcpy's read traffic, so the float memcpy is the fair baseline and the 8-bit one the
 // strict one. Inputs are a deterministic pseudo-random frame (no cache-friendly constant rows).
+// Two cache states: "hot" repeats one frame (input, map and output stay in L2/L3: the CPU-bound
+// case, where a memcpy runs at cache bandwidth), "Cold" walks a ring of 64 frames (~100 MB, past
+// the last-level cache) like a camera's DMA buffers, for both the kernel and the memcpy.
 #include <cstdint>
 #include <cstring>
+#include <vector>
 
 #include <benchmark/benchmark.h>
 
@@ -43,6 +47,52 @@ void rectifyBench(benchmark::State& state, bool vignette) {
     ph::rectify(in.view(), t, 1.01F, out.view());
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
+  }
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * kW * kH);
+}
+
+constexpr int kColdFrames = 64;
+
+// One frame of kColdFrames per iteration: every input and output comes from memory.
+void BM_Rectify_LutVignette_Cold(benchmark::State& state) {
+  std::vector<lumaslam::ImageU8> in;
+  std::vector<lumaslam::ImageF32> out;
+  for (int i = 0; i < kColdFrames; ++i) {
+    in.push_back(noiseFrame());
+    out.emplace_back(kW, kH);
+  }
+  ph::CorrectionTables t;
+  t.reserve(kW, kH);
+  const ph::VignetteModel v{-0.3, 0.05, -0.1};
+  if (!ph::bake(ph::Response::builtin(), &v, kW, kH, t)) {
+    state.SkipWithError("bake failed");
+    return;
+  }
+  std::size_t i = 0;
+  for (auto _ : state) {
+    ph::rectify(in[i].view(), t, 1.01F, out[i].view());
+    benchmark::DoNotOptimize(out[i].data());
+    benchmark::ClobberMemory();
+    i = (i + 1) % in.size();
+  }
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * kW * kH);
+}
+
+void BM_Memcpy_F32Frame_Cold(benchmark::State& state) {
+  std::vector<lumaslam::ImageF32> a;
+  std::vector<lumaslam::ImageF32> b;
+  for (int i = 0; i < kColdFrames; ++i) {
+    a.emplace_back(kW, kH);
+    a.back().fill(1.0F);
+    b.emplace_back(kW, kH);
+    b.back().fill(0.0F);
+  }
+  std::size_t i = 0;
+  for (auto _ : state) {
+    std::memcpy(b[i].data(), a[i].data(), a[i].pixelCount() * sizeof(float));
+    benchmark::DoNotOptimize(b[i].data());
+    benchmark::ClobberMemory();
+    i = (i + 1) % a.size();
   }
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * kW * kH);
 }
@@ -88,6 +138,8 @@ BENCHMARK(BM_Memcpy_U8Frame)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Memcpy_F32Frame)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Rectify_LutOnly)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Rectify_LutVignette)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Memcpy_F32Frame_Cold)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Rectify_LutVignette_Cold)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Bake640x480)->Unit(benchmark::kMillisecond);
 
 }  // namespace

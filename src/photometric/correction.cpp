@@ -92,6 +92,31 @@ Result<std::size_t> bakeTables(const std::array<float, 256>& g, const ImageView<
   return n_clamped;
 }
 
+namespace {
+
+// dst[x] = lut[src[x]] for one row. On little-endian hosts eight pixels come from one 64-bit
+// load (pixel x + j is byte j); the scalar gathers are the floor of this kernel, there is no
+// portable vector gather.
+void gatherRow(const std::uint8_t* src, const std::array<float, 256>& lut, float* dst, int w) {
+  constexpr int kBlock = 8;
+  int x = 0;
+  if constexpr (std::endian::native == std::endian::little) {
+    for (; x + kBlock <= w; x += kBlock) {
+      std::uint64_t word = 0;
+      std::memcpy(&word, src + x, sizeof(word));
+      for (int j = 0; j < kBlock; ++j) {
+        dst[x + j] =
+            lut[static_cast<std::size_t>((word >> (8U * static_cast<unsigned>(j))) & 0xFFU)];
+      }
+    }
+  }
+  for (; x < w; ++x) {
+    dst[x] = lut[src[x]];
+  }
+}
+
+}  // namespace
+
 void rectify(const ImageView<const std::uint8_t>& in, const CorrectionTables& tables, float scale,
              const ImageView<float>& out) {
   // The exposure scale (and the map's fixed-point unit) go into a copy of the LUT: 256
@@ -101,41 +126,18 @@ void rectify(const ImageView<const std::uint8_t>& in, const CorrectionTables& ta
   for (std::size_t m = 0; m < lut.size(); ++m) {
     lut[m] = tables.lut[m] * unit;
   }
-  // Blocks of 8: one 64-bit load of the pixels, eight scalar LUT gathers into a small array,
-  // then a multiply loop over contiguous data the compiler vectorises (SSE2/NEON). The gather
-  // is the floor of this kernel; there is no portable vector gather.
-  constexpr int kBlock = 8;
+  // Two passes per row: the gathers write the output row (2.5 kB at 640 px, still in L1), then
+  // one contiguous multiply by 1/V that the compiler vectorises (SSE2/NEON). Gathering into a
+  // small block and multiplying it right away (the previous form) was 2x slower: the vector
+  // reload of eight just-written scalars cannot be store-forwarded and stalls.
   const int w = in.width();
   for (int y = 0; y < in.height(); ++y) {
-    const std::uint8_t* src = in.row(y);
     float* dst = out.row(y);
-    int x = 0;
-    if (tables.has_vignette && std::endian::native == std::endian::little) {
+    gatherRow(in.row(y), lut, dst, w);
+    if (tables.has_vignette) {
       const std::uint16_t* iv = tables.inverse_vignette.view().row(y);
-      for (; x + kBlock <= w; x += kBlock) {
-        std::uint64_t word = 0;
-        std::memcpy(&word, src + x, sizeof(word));
-        std::array<float, kBlock> t;  // NOLINT(cppcoreguidelines-pro-type-member-init)
-        for (int j = 0; j < kBlock; ++j) {
-          // Little-endian byte order of the load: pixel x + j is byte j.
-          t[static_cast<std::size_t>(j)] =
-              lut[static_cast<std::size_t>((word >> (8U * static_cast<unsigned>(j))) & 0xFFU)];
-        }
-        for (int j = 0; j < kBlock; ++j) {
-          dst[x + j] = t[static_cast<std::size_t>(j)] * static_cast<float>(iv[x + j]);
-        }
-      }
-      for (; x < w; ++x) {
-        dst[x] = lut[src[x]] * static_cast<float>(iv[x]);
-      }
-    } else if (tables.has_vignette) {  // big-endian hosts: the plain loop
-      const std::uint16_t* iv = tables.inverse_vignette.view().row(y);
-      for (; x < w; ++x) {
-        dst[x] = lut[src[x]] * static_cast<float>(iv[x]);
-      }
-    } else {
-      for (; x < w; ++x) {
-        dst[x] = lut[src[x]];
+      for (int x = 0; x < w; ++x) {
+        dst[x] *= static_cast<float>(iv[x]);
       }
     }
   }

@@ -1,0 +1,105 @@
+// The rectification kernel (photometric/correction.h) against the equation it implements,
+// I'(x) = scale * 255 * g[M(x)] / V(x), at widths that exercise both the 8-pixel blocks and the
+// row tail, and the round trip through the forward model: rendering E -> M = f(e E V) and
+// rectifying gives back 255 E within the 8-bit quantisation (LUT o inverse = id).
+#include "photometric/correction.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include <gtest/gtest.h>
+
+#include "photometric/response.h"
+#include "photometric/vignette.h"
+
+namespace lumaslam::photometric {
+namespace {
+
+ImageU8 rampFrame(int w, int h) {
+  ImageU8 f(w, h);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      f(x, y) = static_cast<std::uint8_t>((x * 7 + y * 13) % 256);
+    }
+  }
+  return f;
+}
+
+class RectifyWidths : public ::testing::TestWithParam<int> {};
+
+TEST_P(RectifyWidths, EqualsTheEquationAtEveryPixel) {
+  const int w = GetParam();
+  const int h = 5;
+  const ImageU8 in = rampFrame(w, h);
+  const Response r = Response::builtin();
+  const VignetteModel v{-0.3, 0.05, -0.1};
+  CorrectionTables t;
+  t.reserve(w, h);
+  ASSERT_TRUE(bake(r, &v, w, h, t).has_value());
+  ImageF32 out(w, h);
+  const float scale = 0.8F;
+  rectify(in.view(), t, scale, out.view());
+  const RadiusMap radius(w, h);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const double expect = static_cast<double>(scale) * 255.0 *
+                            static_cast<double>(r.inverseTable()[in(x, y)]) / v(radius(x, y));
+      // The 4.12 fixed-point map: relative step 2.4e-4 at 1/V = 1.
+      EXPECT_NEAR(out(x, y), expect, 3e-4 * expect + 1e-6) << x << "," << y;
+    }
+  }
+  // Without a vignette: exactly the scaled LUT.
+  t.has_vignette = false;
+  rectify(in.view(), t, scale, out.view());
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      EXPECT_FLOAT_EQ(out(x, y), scale * 255.0F * r.inverseTable()[in(x, y)]);
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(BlocksAndTails, RectifyWidths, ::testing::Values(1, 7, 8, 9, 37, 640));
+
+TEST(Rectify, InvertsTheForwardModelWithinQuantisation) {
+  const int w = 64;
+  const int h = 48;
+  const Response r = Response::builtin();
+  const VignetteModel v{-0.4, 0.1, -0.05};
+  const RadiusMap radius(w, h);
+  const double exposure = 0.7;
+  ImageU8 in(w, h);
+  ImageF32 radiance(w, h);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const double e = 0.05 + 0.9 * ((x + 3 * y) % 50) / 49.0;
+      radiance(x, y) = static_cast<float>(e);
+      const auto m =
+          static_cast<double>(r.forward(static_cast<float>(exposure * e * v(radius(x, y)))));
+      in(x, y) = static_cast<std::uint8_t>(std::lround(m));
+    }
+  }
+  CorrectionTables t;
+  t.reserve(w, h);
+  ASSERT_TRUE(bake(r, &v, w, h, t).has_value());
+  ImageF32 out(w, h);
+  rectify(in.view(), t, static_cast<float>(1.0 / exposure), out.view());
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const auto e = static_cast<double>(radiance(x, y));
+      const auto m =
+          static_cast<double>(r.forward(static_cast<float>(exposure * e * v(radius(x, y)))));
+      // The 8-bit step around this level (rounding moves M by at most half of it), in
+      // irradiance, scaled back to radiance; plus the fixed-point map's relative step.
+      const double m0 = std::max(0.0, m - 0.5);
+      const double m1 = std::min(255.0, m + 0.5);
+      const double step = static_cast<double>(r.inverse(static_cast<float>(m1)) -
+                                              r.inverse(static_cast<float>(m0))) /
+                          (exposure * v(radius(x, y)));
+      EXPECT_NEAR(static_cast<double>(out(x, y)) / 255.0, e, step + 3e-4 * e) << x << "," << y;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace lumaslam::photometric
