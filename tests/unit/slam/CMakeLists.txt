@@ -10,3 +10,12 @@ lumaslam_add_test(slam_tracker_test SOURCES tracker_test.cpp
 lumaslam_add_test(slam_features_alloc_test SOURCES alloc_test.cpp
                   DEPS lumaslam_features lumaslam_pipeline lumaslam_alloc_counter OpenCV::core
                        OpenCV::imgproc LABELS unit)
+# The direct part (src/slam/direct): residual Jacobians, point selection, direct alignment on
+# simulated frames with true depths.
+lumaslam_add_test(slam_direct_test SOURCES direct_test.cpp immature_point_test.cpp
+                  DEPS lumaslam_direct lumaslam_sim lumaslam_photometric LABELS unit)
+lumaslam_add_test(slam_direct_tracker_test SOURCES direct_tracker_test.cpp
+                  DEPS lumaslam_direct lumaslam_sim lumaslam_photometric LABELS unit)
+lumaslam_add_test(slam_direct_alloc_test SOURCES direct_alloc_test.cpp
+                  DEPS lumaslam_direct lumaslam_sim lumaslam_photometric lumaslam_pipeline
+                       lumaslam_alloc_counter LABELS unit)

@@ -1,0 +1,110 @@
+#pragma once
+// A short simulated sequence rectified with the true photometric calibration (what
+// `--photometric file` gives the direct part), with its pyramids, gradient pyramids, true poses
+// and true inverse depths, for the direct-part unit tests. Noise stays on; motion blur and the
+// rolling shutter can be turned off (`clean`) to test the alignment against an exact model.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/pyramid.h"
+#include "photometric/correction.h"
+#include "sim/simulator.h"
+#include "slam/direct/gradient_pyramid.h"
+#include "slam/direct/pinhole.h"
+
+namespace lumaslam::direct::testing {
+
+class SimFrames {
+ public:
+  SimFrames(const std::string& preset, std::uint64_t seed, int frames, int width, bool clean = true,
+            int levels = 5, bool normalise_exposure = true) {
+    auto cfg = sim::presetConfig(preset, seed);
+    if (!cfg) {
+      return;
+    }
+    // The path is a closed loop over the preset's length; render only its first frames.
+    cfg->width = width;
+    cfg->height = width * 3 / 4;
+    cfg->data_dir = LUMASLAM_SHARED_DATA_DIR;
+    if (clean) {
+      cfg->render.motion_blur = false;
+      cfg->render.line_time_s = 0.0;
+    }
+    sim::finalizeConfig(*cfg);
+    auto s = sim::Simulator::create(*cfg);
+    if (!s) {
+      return;
+    }
+    sim_ = std::move(*s);
+    const int w = cfg->width;
+    const int h = cfg->height;
+    const auto& k = sim_->intrinsics();
+    camera_ = {k.fx, k.fy, k.cx, k.cy};
+    photometric::CorrectionTables tables;
+    tables.reserve(w, h);
+    if (!photometric::bake(sim_->response(), &sim_->vignette(), w, h, tables)) {
+      return;
+    }
+    ImageU8 raw(w, h);
+    ImageF32 rect(w, h);
+    double e_ref = 0.0;
+    for (int i = 0; i < frames; ++i) {
+      const sim::FrameInfo info = sim_->next(raw);
+      if (i == 0) {
+        e_ref = info.exposure_ms;
+      }
+      const double scale = normalise_exposure ? e_ref / info.exposure_ms : 1.0;
+      photometric::rectify(raw.view(), tables, static_cast<float>(scale), rect.view());
+      auto pyr = std::make_unique<PyramidF32>();
+      pyr->allocate(w, h, levels);
+      pyr->build(rect.view());
+      auto gp = std::make_unique<GradientPyramid>();
+      gp->allocate(w, h, levels);
+      gp->build(*pyr);
+      pyramids_.push_back(std::move(pyr));
+      gradients_.push_back(std::move(gp));
+      infos_.push_back(info);
+    }
+    ok_ = true;
+  }
+
+  [[nodiscard]] bool ok() const { return ok_; }
+  [[nodiscard]] int frames() const { return static_cast<int>(infos_.size()); }
+  [[nodiscard]] int width() const { return pyramids_.front()->level(0).width(); }
+  [[nodiscard]] int height() const { return pyramids_.front()->level(0).height(); }
+  [[nodiscard]] const Pinhole& camera() const { return camera_; }
+  [[nodiscard]] ImageView<const float> image(int i) const {
+    return pyramids_[static_cast<std::size_t>(i)]->level(0);
+  }
+  [[nodiscard]] const PyramidF32& pyramid(int i) const {
+    return *pyramids_[static_cast<std::size_t>(i)];
+  }
+  [[nodiscard]] const GradientPyramid& gradients(int i) const {
+    return *gradients_[static_cast<std::size_t>(i)];
+  }
+  [[nodiscard]] const sim::FrameInfo& info(int i) const {
+    return infos_[static_cast<std::size_t>(i)];
+  }
+  // True T_j_i (frame i's camera coordinates into frame j's).
+  [[nodiscard]] SE3d relative(int j, int i) const {
+    return info(j).T_world_cam.inverse() * info(i).T_world_cam;
+  }
+  // True inverse depth of level-0 pixel (u, v) of frame i.
+  [[nodiscard]] double idepth(int i, double u, double v) const {
+    const SE3d& T_wc = info(i).T_world_cam;
+    const Eigen::Vector3d P = sim_->renderer().pointAt(T_wc, u, v);
+    return 1.0 / (T_wc.inverse() * P).z();
+  }
+
+ private:
+  std::unique_ptr<sim::Simulator> sim_;
+  Pinhole camera_;
+  std::vector<std::unique_ptr<PyramidF32>> pyramids_;
+  std::vector<std::unique_ptr<GradientPyramid>> gradients_;
+  std::vector<sim::FrameInfo> infos_;
+  bool ok_ = false;
+};
+
+}  // namespace lumaslam::direct::testing
