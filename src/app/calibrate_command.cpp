@@ -251,11 +251,17 @@ int runCalibrate(const CalibrateArgs& a) {
   if (s.validated_at_frame >= 0) {
     std::printf("  validated at frame %lld\n", static_cast<long long>(s.validated_at_frame));
   }
-  std::printf(
-      "  exposure-ratio error: median %.3f %% over the last pairs; re-check over the "
-      "whole sequence: median %.3f %% (%llu pairs)\n",
-      100.0 * s.median_validation_error, 100.0 * check.stats().median_validation_error,
-      static_cast<unsigned long long>(check.stats().validation_pairs));
+  // median_validation_error < 0: no pair had metadata to validate against (--ignore-exposure
+  // or a source without exposures); say so instead of printing the sentinel as -100 %.
+  if (s.median_validation_error < 0.0) {
+    std::printf("  exposure-ratio error: not measurable (no exposure metadata to compare with)\n");
+  } else {
+    std::printf(
+        "  exposure-ratio error: median %.3f %% over the last pairs; re-check over the "
+        "whole sequence: median %.3f %% (%llu pairs)\n",
+        100.0 * s.median_validation_error, 100.0 * check.stats().median_validation_error,
+        static_cast<unsigned long long>(check.stats().validation_pairs));
+  }
   if (truth) {
     const json& e = extra["truth_errors"];
     std::printf("  vs truth: response RMSE %.3f %%, vignette RMSE %.3f %%, exposure RMSE %.3f %%\n",

@@ -241,4 +241,23 @@ TEST_F(CalibrateCli, BadInputIsAOneLineErrorWithItsExitCode) {
   EXPECT_THAT(o.err, HasSubstr("photometric.vignette_gap"));
 }
 
+// Without exposure metadata the ratios are estimated from the images: files are written, the
+// output says the validation error cannot be measured (not a -100 % sentinel), calibration.json
+// records that no metadata was used, and nothing claims to be validated.
+TEST_F(CalibrateCli, WithoutExposureMetadataItEstimatesRatiosAndDoesNotValidate) {
+  const fs::path out = dir_ / "nometa";
+  const auto o = run({"calibrate", "--source", "dataset:" + seq_.string(), "--out", out.string(),
+                      "--max-frames", "150", "--ignore-exposure"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  EXPECT_THAT(o.out, HasSubstr("exposure ratios estimated (no metadata)"));
+  EXPECT_THAT(o.out, HasSubstr("not measurable (no exposure metadata"));
+  EXPECT_THAT(o.out, ::testing::Not(HasSubstr("-100.000")));
+  const json j = readJson(out / "calibration.json");
+  EXPECT_FALSE(j.at("exposure_metadata_used").get<bool>());
+  EXPECT_TRUE(j.at("exposure_estimated").get<bool>());
+  EXPECT_NE(j.at("state").get<std::string>(), "validated");
+  EXPECT_TRUE(fs::exists(out / "pcalib.txt"));
+  EXPECT_TRUE(fs::exists(out / "exposures.txt"));
+}
+
 }  // namespace
