@@ -60,6 +60,7 @@ void BM_Rectify_LutVignette_Cold(benchmark::State& state) {
   for (int i = 0; i < kColdFrames; ++i) {
     in.push_back(noiseFrame());
     out.emplace_back(kW, kH);
+    out.back().fill(0.0F);  // touched once, like the memcpy's buffers: no first-touch faults
   }
   ph::CorrectionTables t;
   t.reserve(kW, kH);

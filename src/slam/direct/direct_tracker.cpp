@@ -220,7 +220,11 @@ DirectTracker::Evaluation DirectTracker::optimizeLevel(int level, const Gradient
       ab = ab_new;
       cur = next;
       lambda = std::max(1e-6, lambda * 0.5);
-      if (delta.head<6>().norm() < 1e-6 && std::abs(delta(6)) < 1e-6 && std::abs(delta(7)) < 1e-4) {
+      // Converged: the step moves the pose by less than ~10 um / 10 urad and the brightness by
+      // less than 1e-4, or the energy per point fell by less than 0.1 %.
+      if ((delta.head<6>().norm() < 1e-5 && std::abs(delta(6)) < 1e-4 &&
+           std::abs(delta(7)) < 1e-2) ||
+          cur_mean - next_mean < 1e-3 * cur_mean) {
         break;
       }
     } else {
