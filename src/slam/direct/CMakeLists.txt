@@ -4,4 +4,5 @@
 # configure().
 lumaslam_add_library(lumaslam_direct
   SOURCES pixel_selector.cpp gradient_pyramid.cpp direct_tracker.cpp immature_point.cpp
+          marginalization.cpp
   DEPS lumaslam_core)

@@ -13,6 +13,7 @@ lumaslam_add_test(slam_features_alloc_test SOURCES alloc_test.cpp
 # The direct part (src/slam/direct): residual Jacobians, point selection, direct alignment on
 # simulated frames with true depths.
 lumaslam_add_test(slam_direct_test SOURCES direct_test.cpp immature_point_test.cpp
+                                           marginalization_test.cpp
                   DEPS lumaslam_direct lumaslam_sim lumaslam_photometric LABELS unit)
 lumaslam_add_test(slam_direct_tracker_test SOURCES direct_tracker_test.cpp
                   DEPS lumaslam_direct lumaslam_sim lumaslam_photometric LABELS unit)
