@@ -16,6 +16,15 @@
 namespace lumaslam::direct {
 namespace {
 
+struct TraceSummary {
+  int traced = 0;
+  int good = 0;
+  int skipped = 0;
+  int contains = 0;             // good intervals holding the true inverse depth
+  std::vector<double> rel_err;  // |midpoint - truth| / truth of the good ones
+  std::vector<double> width;    // (max - min) / truth of the good ones
+};
+
 class Tracing : public ::testing::Test {
  protected:
   static void SetUpTestSuite() { shared = new testing::SimFrames("const", 3, 9, 320); }
@@ -40,6 +49,31 @@ class Tracing : public ::testing::Test {
     }
     return out;
   }
+  // Traces every point (or only those with a bounded interval) into frame j with the true pose.
+  static TraceSummary traceAll(std::vector<ImmaturePoint>& pts, int j, bool only_bounded) {
+    TraceSummary out;
+    for (ImmaturePoint& p : pts) {
+      if (only_bounded && !p.bounded()) {
+        continue;
+      }
+      ++out.traced;
+      const TraceStatus s = p.trace(shared->gradients(j), shared->camera(), shared->relative(j, 0),
+                                    {}, TraceConfig{});
+      out.skipped += s == TraceStatus::Skipped ? 1 : 0;
+      if (s != TraceStatus::Good) {
+        continue;
+      }
+      ++out.good;
+      const double truth =
+          shared->idepth(0, static_cast<double>(p.u()), static_cast<double>(p.v()));
+      const auto lo = static_cast<double>(p.idepthMin());
+      const auto hi = static_cast<double>(p.idepthMax());
+      out.contains += (truth >= lo && truth <= hi) ? 1 : 0;
+      out.rel_err.push_back(std::abs(0.5 * (lo + hi) - truth) / truth);
+      out.width.push_back((hi - lo) / truth);
+    }
+    return out;
+  }
   static testing::SimFrames* shared;
 };
 testing::SimFrames* Tracing::shared = nullptr;
@@ -53,67 +87,26 @@ TEST_F(Tracing, IntervalsHoldTheTrueInverseDepthAndNarrowWithBaseline) {
   ASSERT_TRUE(shared->ok());
   std::vector<ImmaturePoint> pts = points();
   ASSERT_GT(pts.size(), 500U);
-  const TraceConfig cfg;
   // First trace: frame 4 (~6 cm baseline), from an unbounded interval.
-  int good = 0;
-  int contains = 0;
-  std::vector<double> rel_err;
-  std::vector<double> width1;
-  for (ImmaturePoint& p : pts) {
-    if (p.trace(shared->gradients(4), shared->camera(), shared->relative(4, 0), {}, cfg) !=
-        TraceStatus::Good) {
-      continue;
-    }
-    ++good;
-    const double truth = shared->idepth(0, static_cast<double>(p.u()), static_cast<double>(p.v()));
-    const auto lo = static_cast<double>(p.idepthMin());
-    const auto hi = static_cast<double>(p.idepthMax());
-    contains += (truth >= lo && truth <= hi) ? 1 : 0;
-    rel_err.push_back(std::abs(0.5 * (lo + hi) - truth) / truth);
-    width1.push_back((hi - lo) / truth);
-  }
+  const TraceSummary t1 = traceAll(pts, 4, /*only_bounded=*/false);
   const auto n = static_cast<double>(pts.size());
   std::printf("trace 1: %d good of %zu, %d hold the truth, median rel. error %.4f, width %.4f\n",
-              good, pts.size(), contains, median(rel_err), median(width1));
-  EXPECT_GT(good, 0.6 * n) << "good traces of " << pts.size();
-  EXPECT_GT(contains, 0.8 * good) << "intervals holding the truth";
-  EXPECT_LT(median(rel_err), 0.1);
-  // Second trace: frame 8 (twice the baseline), from the bounded interval.
-  int good2 = 0;
-  int skipped2 = 0;
-  int bounded = 0;
-  int contains2 = 0;
-  std::vector<double> rel_err2;
-  std::vector<double> width2;
-  for (ImmaturePoint& p : pts) {
-    if (!p.bounded()) {
-      continue;
-    }
-    ++bounded;
-    const TraceStatus s =
-        p.trace(shared->gradients(8), shared->camera(), shared->relative(8, 0), {}, cfg);
-    // Skipped: the interval already spans less than min_search_px in frame 8.
-    skipped2 += s == TraceStatus::Skipped ? 1 : 0;
-    if (s != TraceStatus::Good) {
-      continue;
-    }
-    ++good2;
-    const double truth = shared->idepth(0, static_cast<double>(p.u()), static_cast<double>(p.v()));
-    const auto lo = static_cast<double>(p.idepthMin());
-    const auto hi = static_cast<double>(p.idepthMax());
-    contains2 += (truth >= lo && truth <= hi) ? 1 : 0;
-    rel_err2.push_back(std::abs(0.5 * (lo + hi) - truth) / truth);
-    width2.push_back((hi - lo) / truth);
-  }
+              t1.good, pts.size(), t1.contains, median(t1.rel_err), median(t1.width));
+  EXPECT_GT(t1.good, 0.6 * n) << "good traces of " << pts.size();
+  EXPECT_GT(t1.contains, 0.8 * t1.good) << "intervals holding the truth";
+  EXPECT_LT(median(t1.rel_err), 0.1);
+  // Second trace: frame 8 (twice the baseline), from the bounded intervals. Skipped: the
+  // interval already spans less than min_search_px there.
+  const TraceSummary t2 = traceAll(pts, 8, /*only_bounded=*/true);
   std::printf(
       "trace 2: %d bounded, %d good, %d skipped, %d hold the truth, median rel. error %.4f, "
       "width %.4f\n",
-      bounded, good2, skipped2, contains2, median(rel_err2), median(width2));
-  EXPECT_GT(good2 + skipped2, 0.9 * bounded);
-  EXPECT_GT(good2, 0.5 * bounded);
-  EXPECT_GT(contains2, 0.8 * good2);
-  EXPECT_LT(median(rel_err2), 0.05);
-  EXPECT_LT(median(width2), 0.7 * median(width1)) << "a wider baseline narrows the interval";
+      t2.traced, t2.good, t2.skipped, t2.contains, median(t2.rel_err), median(t2.width));
+  EXPECT_GT(t2.good + t2.skipped, 0.9 * t2.traced);
+  EXPECT_GT(t2.good, 0.5 * t2.traced);
+  EXPECT_GT(t2.contains, 0.8 * t2.good);
+  EXPECT_LT(median(t2.rel_err), 0.05);
+  EXPECT_LT(median(t2.width), 0.7 * median(t1.width)) << "a wider baseline narrows the interval";
 }
 
 TEST_F(Tracing, WithoutParallaxNothingIsLearned) {
