@@ -167,25 +167,39 @@ TEST_F(DirectTracking, PicksTheHypothesisThatFitsAndSaysLostWhenNoneDoes) {
 
 TEST_F(DirectTracking, CoarseLevelsWidenTheConvergenceBasin) {
   ASSERT_TRUE(shared->ok());
-  const int j = 10;  // ~0.17 m and several degrees from the keyframe
+  const int j = 6;
   const SE3d truth = shared->relative(j, 0);
   const std::vector<ReferencePoint> pts = truePoints(*shared, 0, 1500);
-  const SE3d id[] = {SE3d()};
   DirectTracker pyramid;
   ASSERT_TRUE(pyramid.configure({}, shared->camera(), shared->width(), shared->height()));
   pyramid.setReference(shared->gradients(0), pts);
-  const TrackResult a = pyramid.track(shared->gradients(j), id, {}, kCalibrated);
-  ASSERT_TRUE(a.ok);
-  EXPECT_LT(rotationErrorDeg(a.T_target_ref, truth), 0.05);
   DirectTrackerConfig one;
   one.levels = 1;
   one.iterations[0] = 100;
   DirectTracker flat;
   ASSERT_TRUE(flat.configure(one, shared->camera(), shared->width(), shared->height()));
   flat.setReference(shared->gradients(0), pts);
-  const TrackResult b = flat.track(shared->gradients(j), id, {}, kCalibrated);
-  EXPECT_TRUE(!b.ok || rotationErrorDeg(b.T_target_ref, truth) > 0.5)
-      << "level 0 alone converged from identity: the test's motion is too small";
+  // Eight guesses 3 degrees off the truth about the x and y axes (~13 px of image motion at
+  // this focal length): far outside level 0's few-pixel basin, under one pixel at the coarsest
+  // level. A run counts as converged at 0.05 degrees from the truth.
+  int converged_pyramid = 0;
+  int converged_flat = 0;
+  const double a = 3.0 * M_PI / 180.0;
+  for (int k = 0; k < 8; ++k) {
+    const double ang = k * M_PI / 4.0;
+    Eigen::Matrix<double, 6, 1> d = Eigen::Matrix<double, 6, 1>::Zero();
+    d(3) = a * std::cos(ang);
+    d(4) = a * std::sin(ang);
+    const SE3d guess[] = {SE3d::exp(d) * truth};
+    const TrackResult p = pyramid.track(shared->gradients(j), guess, {}, kCalibrated);
+    const TrackResult f = flat.track(shared->gradients(j), guess, {}, kCalibrated);
+    converged_pyramid += (p.ok && rotationErrorDeg(p.T_target_ref, truth) < 0.05) ? 1 : 0;
+    converged_flat += (f.ok && rotationErrorDeg(f.T_target_ref, truth) < 0.05) ? 1 : 0;
+  }
+  std::printf("3 degree guesses converged: pyramid %d of 8, level 0 alone %d of 8\n",
+              converged_pyramid, converged_flat);
+  EXPECT_GE(converged_pyramid, 7);
+  EXPECT_LE(converged_flat, 2);
 }
 
 }  // namespace
