@@ -62,24 +62,14 @@ void BM_GradientPyramid(benchmark::State& state) {
 
 void BM_TrackFrame(benchmark::State& state) {
   const auto& sim = frames();
-  dr::PixelSelector sel;
-  dr::SelectorConfig cfg;
-  cfg.target = static_cast<int>(state.range(0));
   dr::DirectTracker tracker;
-  if (!sel.configure(sim.width(), sim.height(), cfg) ||
-      !tracker.configure({}, sim.camera(), sim.width(), sim.height())) {
+  const std::vector<dr::ReferencePoint> pts =
+      dr::testing::truePoints(sim, 0, static_cast<int>(state.range(0)));
+  if (pts.empty() || !tracker.configure({}, sim.camera(), sim.width(), sim.height())) {
     state.SkipWithError("configure");
     return;
   }
-  std::vector<dr::Candidate> c(static_cast<std::size_t>(2 * cfg.target));
-  const int n = sel.select(sim.image(0), {}, c);
-  std::vector<dr::ReferencePoint> pts;
-  for (int k = 0; k < n; ++k) {
-    const auto& p = c[static_cast<std::size_t>(k)];
-    pts.push_back(
-        {p.x, p.y,
-         static_cast<float>(sim.idepth(0, static_cast<double>(p.x), static_cast<double>(p.y)))});
-  }
+  const auto n = static_cast<int>(pts.size());
   tracker.setReference(sim.gradients(0), pts);
   const lumaslam::SE3d guesses[] = {lumaslam::SE3d()};
   dr::TrackResult r;

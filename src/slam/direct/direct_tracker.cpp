@@ -87,7 +87,7 @@ void DirectTracker::setReference(const GradientPyramid& ref,
           const Texel& t = img(x + kPattern[static_cast<std::size_t>(j)][0],
                                y + kPattern[static_cast<std::size_t>(j)][1]);
           lp.host[static_cast<std::size_t>(j)] = t.i;
-          lp.weight[static_cast<std::size_t>(j)] = c2 / (c2 + t.dx * t.dx + t.dy * t.dy);
+          lp.weight[static_cast<std::size_t>(j)] = gradientWeight(t, c2);
         }
       }
     }
@@ -274,11 +274,11 @@ TrackResult DirectTracker::track(const GradientPyramid& target, std::span<const 
   // iterations there.
   ranking_.clear();
   const int top = num_levels_ - 1;
-  for (std::size_t i = 0; i < guesses.size() && i < kMaxHypotheses; ++i) {
-    if (guesses.size() == 1) {
-      ranking_.emplace_back(0.0, 0);
-      break;
-    }
+  // One guess: nothing to rank.
+  if (guesses.size() == 1) {
+    ranking_.emplace_back(0.0, 0);
+  }
+  for (std::size_t i = 0; guesses.size() > 1 && i < guesses.size() && i < kMaxHypotheses; ++i) {
     SE3d T = guesses[i];
     AffineBrightness ab = affine_guess;
     float cutoff = config_.outlier_cutoff;

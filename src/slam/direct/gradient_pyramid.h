@@ -19,6 +19,12 @@ struct Texel {
   float dy = 0.0F;
 };
 
+// DSO's gradient-dependent residual weight c^2 / (c^2 + |grad I|^2) (c2 = c^2): sharp edges are
+// the least reliable under blur and sub-pixel error.
+inline float gradientWeight(const Texel& t, float c2) {
+  return c2 / (c2 + t.dx * t.dx + t.dy * t.dy);
+}
+
 // Bilinear interpolation of a texel image at (x, y); the caller keeps (x, y) inside
 // [0, w - 1) x [0, h - 1).
 inline Texel sampleBilinear(const ImageView<const Texel>& img, float x, float y) {

@@ -31,7 +31,7 @@ bool ImmaturePoint::init(const GradientPyramid& host, float u, float v, float gr
   for (std::size_t j = 0; j < kPatternSize; ++j) {
     const Texel& t = img(x + kPattern[j][0], y + kPattern[j][1]);
     host_[j] = t.i;
-    weight_[j] = c2 / (c2 + t.dx * t.dx + t.dy * t.dy);
+    weight_[j] = gradientWeight(t, c2);
     grad_[j] = {t.dx, t.dy};
   }
   idepth_min_ = 0.0F;

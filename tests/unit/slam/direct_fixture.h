@@ -11,8 +11,10 @@
 #include "core/pyramid.h"
 #include "photometric/correction.h"
 #include "sim/simulator.h"
+#include "slam/direct/direct_tracker.h"
 #include "slam/direct/gradient_pyramid.h"
 #include "slam/direct/pinhole.h"
+#include "slam/direct/pixel_selector.h"
 
 namespace lumaslam::direct::testing {
 
@@ -106,5 +108,27 @@ class SimFrames {
   std::vector<sim::FrameInfo> infos_;
   bool ok_ = false;
 };
+
+// Points of frame `i` selected by the PixelSelector (about `target` of them), at their true
+// inverse depths; empty when the selector cannot be configured.
+inline std::vector<ReferencePoint> truePoints(const SimFrames& sim, int i, int target) {
+  PixelSelector sel;
+  SelectorConfig cfg;
+  cfg.target = target;
+  if (!sel.configure(sim.width(), sim.height(), cfg)) {
+    return {};
+  }
+  std::vector<Candidate> c(static_cast<std::size_t>(2 * target));
+  const int n = sel.select(sim.image(i), {}, c);
+  std::vector<ReferencePoint> pts;
+  pts.reserve(static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    const Candidate& p = c[static_cast<std::size_t>(k)];
+    pts.push_back(
+        {p.x, p.y,
+         static_cast<float>(sim.idepth(i, static_cast<double>(p.x), static_cast<double>(p.y)))});
+  }
+  return pts;
+}
 
 }  // namespace lumaslam::direct::testing

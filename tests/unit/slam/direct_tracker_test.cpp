@@ -23,23 +23,7 @@ double translationError(const SE3d& a, const SE3d& b) {
   return (a.inverse() * b).translation().norm();
 }
 
-// Points of frame `i` selected by the PixelSelector, at their true inverse depths.
-std::vector<ReferencePoint> truePoints(const testing::SimFrames& sim, int i, int target) {
-  PixelSelector sel;
-  SelectorConfig cfg;
-  cfg.target = target;
-  EXPECT_TRUE(sel.configure(sim.width(), sim.height(), cfg));
-  std::vector<Candidate> c(static_cast<std::size_t>(2 * target));
-  const int n = sel.select(sim.image(i), {}, c);
-  std::vector<ReferencePoint> pts;
-  for (int k = 0; k < n; ++k) {
-    const Candidate& p = c[static_cast<std::size_t>(k)];
-    pts.push_back(
-        {p.x, p.y,
-         static_cast<float>(sim.idepth(i, static_cast<double>(p.x), static_cast<double>(p.y)))});
-  }
-  return pts;
-}
+using testing::truePoints;
 
 class DirectTracking : public ::testing::Test {
  protected:
