@@ -7,7 +7,7 @@
 #                             # v4l2:/dev/videoN, libcamera:ID); a service's config names its camera
 
 pipeline:
-  pool_slots: 24          # frame slots allocated at start-up (the memory bound of the frame path)
+  pool_slots: 32          # frame slots allocated at start-up (the memory bound of the frame path)
   ring_capacity: 8        # entries per inter-stage ring, a power of two; a full ring drops its oldest frame
   pyramid_levels: 5       # image pyramid levels per frame
   warmup_frames: 30       # frames after which the per-frame path must not allocate (counted in stats.json)
@@ -46,6 +46,16 @@ photometric:
 features:
   track: auto             # ORB tracking on the tracking thread: auto (when --photometric online
                           # needs the tracks) or always (max_features: photometric.max_features)
+
+# The SLAM (docs/DIRECT.md): direct visual odometry on the corrected frames, initialised from
+# the ORB tracks (which it turns on).
+slam:
+  enabled: true
+  preset: default         # default: ~2000 active points, 7 keyframes; embedded: ~800, 5
+  active_points: 0        # 0: the preset's
+  keyframes: 0            # sliding-window size (2..8), 0: the preset's
+  candidates: 0           # candidate points selected per keyframe, 0: the preset's
+  max_frames: 200000      # trajectory records kept (the memory bound of trajectory.txt)
 
 player:
   realtime: false         # pace dataset playback at the recorded frame rate (drops instead of lagging)

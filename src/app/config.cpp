@@ -265,6 +265,17 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.rejectUnknown();
   }
   {
+    Section s = top.child("slam");
+    s.boolean("enabled", &cfg.slam.enabled);
+    s.choice<std::string>("preset", {{"default", "default"}, {"embedded", "embedded"}},
+                          &cfg.slam.preset);
+    s.integer("active_points", 0, 20000, &cfg.slam.active_points);
+    s.integer("keyframes", 0, 8, &cfg.slam.keyframes);
+    s.integer("candidates", 0, 20000, &cfg.slam.candidates);
+    s.integer("max_frames", 1, 100000000, &cfg.slam.max_frames);
+    s.rejectUnknown();
+  }
+  {
     Section s = top.child("player");
     s.boolean("realtime", &cfg.player.realtime);
     s.integer("max_frames", std::int64_t{0}, std::int64_t{1} << 40, &cfg.player.max_frames);

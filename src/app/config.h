@@ -66,6 +66,15 @@ struct AppConfig {
     // (what the SLAM stages will need; today it measures the tracking cost on its own).
     bool always = false;
   } features;
+  // The SLAM on the tracking thread (src/slam/direct; docs/DIRECT.md).
+  struct Slam {
+    bool enabled = true;
+    std::string preset = "default";  // default | embedded
+    int active_points = 0;           // 0: the preset's
+    int keyframes = 0;               // window size, 0: the preset's
+    int candidates = 0;              // candidate points selected per keyframe, 0: the preset's
+    int max_frames = 200000;         // trajectory records kept (memory bound)
+  } slam;
   struct Player {
     bool realtime = false;
     std::int64_t max_frames = 0;

@@ -4,6 +4,7 @@
 #include <vector>
 
 #include <CLI/CLI.hpp>
+#include <spdlog/cfg/env.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
@@ -22,6 +23,7 @@ int main(int argc, char** argv) {
   auto logger = spdlog::stderr_color_mt("lumaslam");
   logger->set_pattern("lumaslam: %^%l%$: %v");
   spdlog::set_default_logger(logger);
+  spdlog::cfg::load_env_levels();  // SPDLOG_LEVEL=debug: per-frame diagnostics
 
   CLI::App app{"lumaslam: photometrically calibrated hybrid monocular visual SLAM"};
   app.set_version_flag("--version", std::string(LUMASLAM_VERSION));

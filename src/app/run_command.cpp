@@ -18,12 +18,14 @@
 #include "app/source_spec.h"
 #include "io/atomic_file.h"
 #include "io/dataset.h"
+#include "io/trajectory.h"
 #include "pipeline/alloc_counter.h"
 #include "pipeline/clock.h"
 #include "pipeline/dataset_player.h"
 #include "pipeline/frame_pool.h"
 #include "pipeline/frontend_stage.h"
 #include "pipeline/inline_calibration.h"
+#include "pipeline/odometry_stage.h"
 #include "pipeline/photometric_stage.h"
 #include "pipeline/runner.h"
 #include "pipeline/shutdown.h"
@@ -102,6 +104,54 @@ Result<pipeline::PhotometricConfig> photometricConfig(PhotometricMode mode, io::
   return pc;
 }
 
+// The odometry's settings from the config's slam section and its preset.
+direct::OdometryConfig odometryConfig(const AppConfig& cfg, int width, int height) {
+  direct::OdometryConfig oc;
+  oc.levels = cfg.pipeline.pyramid_levels;
+  const bool embedded = cfg.slam.preset == "embedded";
+  oc.active_points = embedded ? 800 : 2000;
+  oc.window.max_keyframes = embedded ? 5 : 7;
+  oc.selector.target = embedded ? 1000 : 2000;
+  // Sizes are for 640x480; other resolutions scale with the pixel count.
+  const double px = static_cast<double>(width) * height / (640.0 * 480.0);
+  oc.active_points = std::max(100, static_cast<int>(oc.active_points * px));
+  oc.selector.target = std::max(100, static_cast<int>(oc.selector.target * px));
+  if (cfg.slam.active_points > 0) {
+    oc.active_points = cfg.slam.active_points;
+  }
+  if (cfg.slam.keyframes > 0) {
+    oc.window.max_keyframes = cfg.slam.keyframes;
+  }
+  if (cfg.slam.candidates > 0) {
+    oc.selector.target = cfg.slam.candidates;
+  }
+  oc.max_frames = cfg.slam.max_frames;
+  oc.init_min_points = std::max(50, oc.active_points / 10);
+  return oc;
+}
+
+io::StampedPose stamped(std::int64_t t_ns, const SE3d& T_wc) {
+  io::StampedPose p;
+  p.t_ns = t_ns;
+  p.q = T_wc.unitQuaternion();
+  p.t = T_wc.translation();
+  return p;
+}
+
+// map.ply: ASCII, x y z and the host intensity as grey.
+Result<void> writeMapPly(const std::string& path, std::span<const direct::MapPoint> points) {
+  std::string out = fmt::format(
+      "ply\nformat ascii 1.0\ncomment lumaslam map: marginalised and active points, world "
+      "frame\nelement vertex {}\nproperty float x\nproperty float y\nproperty float "
+      "z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n",
+      points.size());
+  for (const auto& p : points) {
+    const int g = std::clamp(static_cast<int>(std::lround(p.intensity)), 0, 255);
+    out += fmt::format("{} {} {} {} {} {}\n", p.x, p.y, p.z, g, g, g);
+  }
+  return io::writeFileAtomic(path, out);
+}
+
 json latencyJson(std::int64_t p50, std::int64_t p99, std::int64_t max_ns = -1) {
   json j = {{"p50", ms(p50)}, {"p99", ms(p99)}};
   if (max_ns >= 0) {
@@ -167,6 +217,7 @@ json statsJson(const pipeline::RunStats& s, const json& source, const std::strin
       {"loop_closures", nullptr},
       {"keyframes", nullptr},
       {"map_points", nullptr},
+      {"slam", nullptr},
       {"calibration_validated_frame", nullptr},
       {"stages", stages},
       {"latency_ms", latency},
@@ -262,6 +313,7 @@ int runCommand(const RunOptions& options) {
   pool_cfg.width = ds.width();
   pool_cfg.height = ds.height();
   pool_cfg.pyramid_levels = cfg->pipeline.pyramid_levels;
+  pool_cfg.max_tracks = static_cast<std::uint32_t>(cfg->calibration.max_features) * 2;
   auto pool = pipeline::FramePool::create(pool_cfg);
   if (!pool) {
     return fail(pool.error());
@@ -313,7 +365,20 @@ int runCommand(const RunOptions& options) {
   pipeline::FrontEndConfig fe;
   fe.width = ds.width();
   fe.height = ds.height();
-  if (online || cfg->features.always) {
+  // The SLAM needs room for its pyramid, ORB cells and point pattern; below this it is off (the
+  // pipeline still runs: photometric correction, calibration, stats).
+  constexpr int kSlamMinWidth = 160;
+  constexpr int kSlamMinHeight = 120;
+  std::string slam_off_reason;
+  if (!cfg->slam.enabled) {
+    slam_off_reason = "disabled by slam.enabled";
+  } else if (ds.width() < kSlamMinWidth || ds.height() < kSlamMinHeight) {
+    slam_off_reason = fmt::format("{}x{} is too small for the SLAM (needs at least {}x{})",
+                                  ds.width(), ds.height(), kSlamMinWidth, kSlamMinHeight);
+    spdlog::warn("{}: {}; running the pipeline without it", ds.path(), slam_off_reason);
+  }
+  const bool slam = slam_off_reason.empty();
+  if (online || cfg->features.always || slam) {
     features::TrackerConfig tc;
     tc.orb.max_features = cfg->calibration.max_features;
     tc.max_tracks = cfg->calibration.max_features;
@@ -323,7 +388,38 @@ int runCommand(const RunOptions& options) {
   if (auto r = frontend.configure(fe, online ? &calibration : nullptr); !r) {
     return fail(r.error());
   }
-  std::array<pipeline::Stage*, 2> stages{&photometric, &frontend};
+  std::vector<pipeline::Stage*> stages{&photometric, &frontend};
+  // The SLAM: a pinhole camera (the sim's and TUM monoVO's rectified ones). A distorted model
+  // is used through its pinhole part: geometric rectification is not in the pipeline yet.
+  pipeline::OdometryStage odometry;
+  if (slam) {
+    const CameraSpec& cam = ds.camera();
+    if (cam.params.size() < 4) {
+      return fail(
+          Error{ErrorKind::Input, fmt::format("{}: camera model without fx fy cx cy", ds.path())});
+    }
+    if (cam.model != CameraModelKind::Pinhole) {
+      spdlog::warn(
+          "{}: {} camera: the SLAM uses its pinhole part only (no geometric rectification in "
+          "the pipeline yet)",
+          ds.path(), toString(cam.model));
+    }
+    pipeline::OdometryStageConfig oc;
+    oc.odometry = odometryConfig(*cfg, ds.width(), ds.height());
+    oc.camera = {cam.params[0], cam.params[1], cam.params[2], cam.params[3]};
+    oc.width = ds.width();
+    oc.height = ds.height();
+    oc.trusted_calibration = photometric_mode == "file" && cfg->calibration.normalize_exposure;
+    if (auto r = odometry.configure(oc, &frontend); !r) {
+      return fail(r.error());
+    }
+    stages.push_back(&odometry);
+    // Without the calibration or features.track: always, ORB tracks are only needed to
+    // initialise.
+    if (!online && !cfg->features.always) {
+      frontend.setTracksWanted(odometry.tracksWanted());
+    }
+  }
 
   pipeline::PlayerConfig player_cfg;
   player_cfg.realtime = cfg->player.realtime;
@@ -433,6 +529,61 @@ int runCommand(const RunOptions& options) {
   j["photometric"] = {{"normalize_exposure", cfg->calibration.normalize_exposure},
                       {"tables_swapped", photometric.swaps()},
                       {"last_tables_version", photometric.current().version}};
+  if (slam) {
+    direct::Odometry& od = odometry.odometry();
+    od.finish();
+    const direct::OdometryCounters& c = od.counters();
+    io::Trajectory traj;
+    traj.reserve(od.frames().size());
+    for (const direct::FrameRecord& r : od.frames()) {
+      traj.push_back(stamped(r.t_ns, od.worldPose(r)));
+    }
+    io::Trajectory kfs;
+    for (const direct::KeyframeRecord& k : od.keyframes()) {
+      kfs.push_back(stamped(k.t_ns, k.T_cw.inverse()));
+    }
+    const std::filesystem::path out(options.out_dir);
+    if (auto r = io::writeTumTrajectory((out / "trajectory.txt").string(), traj); !r) {
+      return fail(r.error());
+    }
+    if (auto r = io::writeTumTrajectory((out / "keyframes.txt").string(), kfs); !r) {
+      return fail(r.error());
+    }
+    if (auto r = writeMapPly((out / "map.ply").string(), od.mapPoints()); !r) {
+      return fail(r.error());
+    }
+    j["tracked"] = c.tracked;
+    j["lost"] = c.lost;
+    j["relocalisations"] = 0;
+    j["loop_closures"] = 0;
+    j["keyframes"] = c.keyframes;
+    j["map_points"] = od.mapPoints().size();
+    j["slam"] = {{"enabled", true},
+                 {"preset", cfg->slam.preset},
+                 {"state", direct::toString(od.state())},
+                 {"initializing_frames", c.initializing},
+                 {"initialized_at_frame",
+                  c.initialized_at_frame >= 0 ? json(c.initialized_at_frame) : json(nullptr)},
+                 {"init_attempts", c.init_attempts},
+                 {"reinitializations", c.reinitializations},
+                 {"activated_points", c.activated},
+                 {"active_points", od.activePoints()},
+                 {"window_optimizations", c.optimizations},
+                 {"last_window_rmse", c.last_rmse},
+                 {"map_points_dropped", c.map_points_dropped},
+                 {"time_s",
+                  {{"track", static_cast<double>(od.timing().track_ns) * 1e-9},
+                   {"trace", static_cast<double>(od.timing().trace_ns) * 1e-9},
+                   {"keyframe", static_cast<double>(od.timing().keyframe_ns) * 1e-9},
+                   {"keyframe_marginalize", static_cast<double>(od.timing().marginalize_ns) * 1e-9},
+                   {"keyframe_activate", static_cast<double>(od.timing().activate_ns) * 1e-9},
+                   {"keyframe_optimize", static_cast<double>(od.timing().optimize_ns) * 1e-9}}}};
+    spdlog::info("slam: {} of {} frames tracked, {} lost, {} keyframes, {} map points", c.tracked,
+                 c.frames, c.lost, c.keyframes, od.mapPoints().size());
+  }
+  if (!slam) {
+    j["slam"] = {{"enabled", false}, {"reason", slam_off_reason}};
+  }
   j["features"] = {{"tracking", frontend.tracker() != nullptr},
                    {"tracked_features", frontend.trackedFeatures()},
                    {"tracking_errors", frontend.trackingErrors()}};

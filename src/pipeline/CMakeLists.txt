@@ -3,13 +3,13 @@ lumaslam_add_library(lumaslam_pipeline
   SOURCES
     alloc_counter_fallback.cpp
     frame_pool.cpp
-    frontend_stage.cpp
+    frontend_stage.cpp odometry_stage.cpp
     inline_calibration.cpp
     photometric_stage.cpp
     runner.cpp
     shutdown.cpp
     thread_table.cpp
-  DEPS lumaslam_core lumaslam_photometric lumaslam_features spdlog::spdlog Threads::Threads)
+  DEPS lumaslam_core lumaslam_photometric lumaslam_features lumaslam_direct spdlog::spdlog Threads::Threads)
 
 # The dataset player codes against io/dataset.h only (it calls the io::Dataset virtuals, not
 # io::openDataset), so it links lumaslam_io only when that target exists: the player and its

@@ -18,9 +18,11 @@
 #include <cstddef>
 #include <cstdint>
 #include <type_traits>
+#include <vector>
 
 #include "core/image.h"
 #include "core/pyramid.h"
+#include "slam/features/features.h"
 
 namespace lumaslam::pipeline {
 
@@ -70,6 +72,11 @@ struct FrameSlot {
   FrameMeta meta;
   ImageU8 raw;         // what the source delivered (8-bit grey)
   PyramidF32 pyramid;  // level 0 = photometrically corrected image; coarser levels from it
+  // The front end's ORB tracks of this frame (capacity fixed by the pool; num_tracks used), so
+  // that a stage on another thread reads them with the frame.
+  std::vector<features::TrackPoint> tracks;
+  std::uint32_t num_tracks = 0;
+  bool tracks_valid = false;  // the front end tracked this frame
 
   // The photometrically corrected full-resolution image (pyramid level 0).
   [[nodiscard]] ImageView<float> image() { return pyramid.level(0); }

@@ -35,6 +35,9 @@ FramePool::FramePool(const FramePoolConfig& config)
     s.raw.resize(config.width, config.height);
     s.raw.fill(0);
     s.pyramid.allocate(config.width, config.height, config.pyramid_levels);
+    s.tracks.assign(config.max_tracks, features::TrackPoint{});
+    s.num_tracks = 0;
+    bytes_ += s.tracks.capacity() * sizeof(features::TrackPoint);
     bytes_ += s.raw.capacity() * sizeof(std::uint8_t);
     for (int l = 0; l < s.pyramid.levels(); ++l) {
       ImageView<float> lv = s.pyramid.level(l);

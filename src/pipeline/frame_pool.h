@@ -30,7 +30,8 @@ struct FramePoolConfig {
   std::uint32_t slots = 8;
   int width = 0;
   int height = 0;
-  int pyramid_levels = 1;  // clamped by ImagePyramid (coarsest level >= 8 px)
+  int pyramid_levels = 1;        // clamped by ImagePyramid (coarsest level >= 8 px)
+  std::uint32_t max_tracks = 0;  // ORB track positions a slot carries (front end -> SLAM)
 };
 
 class FramePool {

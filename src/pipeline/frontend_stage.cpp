@@ -33,10 +33,31 @@ StageResult FrontEndStage::process(FrameSlot& slot) {
   if (config_.build_pyramid) {
     slot.pyramid.buildFromLevel0();
   }
+  slot.tracks_valid = false;
+  slot.num_tracks = 0;
   if (!tracker_enabled_) {
     return StageResult::Forward;
   }
+  if (calibration_ == nullptr && tracks_wanted_ != nullptr &&
+      !tracks_wanted_->load(std::memory_order_relaxed)) {
+    paused_ = true;
+    return StageResult::Forward;
+  }
+  if (paused_) {
+    tracker_.reset();
+    paused_ = false;
+  }
   auto tracks = tracker_.track(slot.raw.view());
+  tracks_ok_ = tracks.has_value();
+  slot.tracks_valid = tracks_ok_;
+  slot.num_tracks = 0;
+  if (tracks) {
+    const std::size_t n = std::min(tracks->size(), slot.tracks.size());
+    for (std::size_t i = 0; i < n; ++i) {
+      slot.tracks[i] = {(*tracks)[i].track_id, (*tracks)[i].x, (*tracks)[i].y};
+    }
+    slot.num_tracks = static_cast<std::uint32_t>(n);
+  }
   if (!tracks) {
     ++tracking_errors_;
     return StageResult::Forward;  // the frame itself is fine; calibration skips it

@@ -10,6 +10,7 @@
 //
 // Thread-safety: thread-bound (the tracking thread).
 
+#include <atomic>
 #include <cstdint>
 #include <optional>
 
@@ -40,9 +41,16 @@ class FrontEndStage final : public Stage {
   [[nodiscard]] const char* threadName() const override { return "tracking"; }
   StageResult process(FrameSlot& slot) override;
 
+  // A consumer downstream (the SLAM while it initialises) asks for tracks through this flag;
+  // without the calibration, features are tracked only while it is set (nullptr: always).
+  // Resuming after a pause starts new tracks (the old ones are stale).
+  void setTracksWanted(const std::atomic<bool>* wanted) { tracks_wanted_ = wanted; }
+
   // Counters (tracking thread, or after join()).
   [[nodiscard]] std::uint64_t trackedFeatures() const { return tracked_features_; }
   [[nodiscard]] std::uint64_t trackingErrors() const { return tracking_errors_; }
+  // The tracker's tracks() belong to the last processed frame (its tracking did not fail).
+  [[nodiscard]] bool tracksOk() const { return tracks_ok_; }
   [[nodiscard]] const features::FeatureTracker* tracker() const {
     return tracker_enabled_ ? &tracker_ : nullptr;
   }
@@ -54,6 +62,9 @@ class FrontEndStage final : public Stage {
   InlineCalibration* calibration_ = nullptr;
   std::uint64_t tracked_features_ = 0;
   std::uint64_t tracking_errors_ = 0;
+  bool tracks_ok_ = false;
+  const std::atomic<bool>* tracks_wanted_ = nullptr;
+  bool paused_ = false;
 };
 
 }  // namespace lumaslam::pipeline

@@ -37,3 +37,11 @@ lumaslam_add_test(integration_calibrate_cli_test
   LABELS integration TIMEOUT 900)
 target_compile_definitions(integration_calibrate_cli_test PRIVATE LUMASLAM_BINARY="$<TARGET_FILE:lumaslam>")
 add_dependencies(integration_calibrate_cli_test lumaslam)
+
+# The SLAM through the binary: sim -> run -> eval, accuracy bounds, outputs, determinism.
+lumaslam_add_test(integration_slam_cli_test
+  SOURCES slam_cli_test.cpp
+  DEPS nlohmann_json::nlohmann_json
+  LABELS integration TIMEOUT 900)
+target_compile_definitions(integration_slam_cli_test PRIVATE LUMASLAM_BINARY="$<TARGET_FILE:lumaslam>")
+add_dependencies(integration_slam_cli_test lumaslam)

@@ -98,7 +98,15 @@ TEST_F(RunCli, PlaysRealEurocClipAndWritesStats) {
   if (alloc["counting_available"].get<bool>()) {
     EXPECT_EQ(alloc["per_frame_path"], 0) << alloc.dump();
   }
-  EXPECT_TRUE(j["tracked"].is_null());  // not produced by this build: null, not invented
+  // A camera at rest (this clip barely moves): the SLAM waits for parallax and invents no map.
+  EXPECT_TRUE(j["slam"]["enabled"].get<bool>());
+  EXPECT_EQ(j["slam"]["state"], "initializing");
+  EXPECT_EQ(j["slam"]["initializing_frames"], 95);
+  EXPECT_EQ(j["tracked"], 0);
+  EXPECT_EQ(j["keyframes"], 0);
+  EXPECT_EQ(j["map_points"], 0);
+  EXPECT_TRUE(fs::exists(out / "trajectory.txt"));
+  EXPECT_TRUE(fs::exists(out / "map.ply"));
   EXPECT_FALSE(fs::exists(out / "stats.json.tmp"));
 }
 
@@ -166,14 +174,14 @@ TEST_F(RunCli, OnlinePhotometricOnTooShortASequenceWritesNoCalibration) {
 }
 
 // features.track: always runs the ORB tracker without the calibration (and reports it); the
-// default tracks only for --photometric online.
+// default tracks only for what needs it (--photometric online, the SLAM).
 TEST_F(RunCli, FeatureTrackingAlwaysRunsWithoutCalibration) {
   const fs::path seq = dir_ / "seq";
   Outcome o = run({"sim", "--preset", "const", "--frames", "6", "--width", "320", "--height", "240",
                    "--out", seq.string(), "-q"});
   ASSERT_EQ(o.exit_code, 0) << o.err;
   const fs::path cfg = dir_ / "track.yaml";
-  std::ofstream(cfg) << "features:\n  track: always\n";
+  std::ofstream(cfg) << "features:\n  track: always\nslam:\n  enabled: false\n";
   const fs::path tracked = dir_ / "tracked";
   o = run({"run", "--source", "dataset:" + seq.string(), "--photometric", "off", "--config",
            cfg.string(), "--out", tracked.string(), "-q"});
@@ -184,8 +192,10 @@ TEST_F(RunCli, FeatureTrackingAlwaysRunsWithoutCalibration) {
   EXPECT_EQ(j["features"]["tracking_errors"], 0);
   EXPECT_TRUE(j["calibration"].is_null());
   const fs::path plain = dir_ / "plain";
-  o = run({"run", "--source", "dataset:" + seq.string(), "--photometric", "off", "--out",
-           plain.string(), "-q"});
+  const fs::path no_slam = dir_ / "no_slam.yaml";
+  std::ofstream(no_slam) << "slam:\n  enabled: false\n";
+  o = run({"run", "--source", "dataset:" + seq.string(), "--photometric", "off", "--config",
+           no_slam.string(), "--out", plain.string(), "-q"});
   ASSERT_EQ(o.exit_code, 0) << o.err;
   j = stats(plain);
   EXPECT_FALSE(j["features"]["tracking"].get<bool>());

@@ -119,7 +119,9 @@ DirectTracker::Evaluation DirectTracker::evaluate(int level, const GradientPyram
     int inl = 0;
     int outl = 0;
     double inl_sq = 0.0;
-    for (int j = 0; j < kPatternSize && in_view; ++j) {
+    const int j_begin = config_.full_pattern ? 0 : kPatternCentre;
+    const int j_end = config_.full_pattern ? kPatternSize : kPatternCentre + 1;
+    for (int j = j_begin; j < j_end && in_view; ++j) {
       const auto& o = kPattern[static_cast<std::size_t>(j)];
       in_view = evaluatePixel(
           lv.k, R, t, p.u + static_cast<float>(o[0]), p.v + static_cast<float>(o[1]), p.idepth,
@@ -146,7 +148,7 @@ DirectTracker::Evaluation DirectTracker::evaluate(int level, const GradientPyram
         J.head<6>() = pr.d_xi;
         J(6) = pr.d_a;
         J(7) = pr.d_b;
-        Hp.selfadjointView<Eigen::Lower>().rankUpdate(J, w);
+        Hp.noalias() += (w * J) * J.transpose();
         gp += (w * pr.r) * J;
       }
     }
@@ -157,10 +159,10 @@ DirectTracker::Evaluation DirectTracker::evaluate(int level, const GradientPyram
     e.energy += energy;
     e.inliers += inl;
     e.outliers += outl;
-    e.residuals += kPatternSize;
+    e.residuals += j_end - j_begin;
     e.inlier_sq += inl_sq;
     if (jacobians) {
-      e.H += Hp.cast<double>().selfadjointView<Eigen::Lower>();
+      e.H += Hp.cast<double>();
       e.g += gp.cast<double>();
     }
   }
@@ -262,6 +264,30 @@ TrackResult DirectTracker::refine(const GradientPyramid& target, const SE3d& gue
            res.rmse <= static_cast<double>(config_.lost_rmse) &&
            res.inlier_fraction >= config_.min_inlier_fraction;
   return res;
+}
+
+AffineBrightness DirectTracker::estimateAffine(const GradientPyramid& target, const SE3d& T) const {
+  const int level = num_levels_ - 1;
+  const Level& lv = levels_[static_cast<std::size_t>(level)];
+  const ImageView<const Texel> img = target.level(level);
+  const Eigen::Matrix3f R = T.rotationMatrix().cast<float>();
+  const Eigen::Vector3f t = T.translation().cast<float>();
+  double sum_t = 0.0;
+  double sum_h = 0.0;
+  PixelResidual pr;
+  for (std::size_t i = 0; i < lv.count; ++i) {
+    const LevelPoint& p = lv.points[i];
+    if (evaluatePixel(lv.k, R, t, p.u, p.v, p.idepth, p.host[kPatternCentre], 1.0F, 0.0F, img,
+                      kMargin, pr, false)) {
+      const double h = p.host[kPatternCentre];
+      sum_h += h;
+      sum_t += static_cast<double>(pr.r) + h;  // r = I_t - I_h with a = b = 0
+    }
+  }
+  if (!(sum_h > 0.0) || !(sum_t > 0.0)) {
+    return {};
+  }
+  return {std::log(sum_t / sum_h), 0.0};
 }
 
 TrackResult DirectTracker::track(const GradientPyramid& target, std::span<const SE3d> guesses,

@@ -54,6 +54,10 @@ struct DirectTrackerConfig {
   // Hypotheses tried at the coarsest level before the best is refined; the second and third
   // best are refined when the first ends lost.
   int refine_hypotheses = 3;
+  // true: the 8-pixel pattern per point; false: its centre pixel only, as DSO's frame tracker
+  // does (8x cheaper; the window optimisation keeps the pattern). The coarse levels' averaged
+  // points are dense enough that one pixel each constrains the pose.
+  bool full_pattern = true;
 };
 
 struct ReferencePoint {
@@ -95,6 +99,11 @@ class DirectTracker {
   // order at the coarsest level.
   TrackResult track(const GradientPyramid& target, std::span<const SE3d> guesses,
                     const AffineBrightness& affine_guess, const AffinePrior& prior);
+
+  // A brightness guess for `target` at pose T: (a, b) with b = 0 and e^a the ratio of the
+  // mean intensities of the coarsest level's points in view to the keyframe's (for a frame whose
+  // photometric correction just changed, which moves brightness by more than the LM basin).
+  [[nodiscard]] AffineBrightness estimateAffine(const GradientPyramid& target, const SE3d& T) const;
 
   [[nodiscard]] int levels() const { return num_levels_; }
 

@@ -185,7 +185,11 @@ TraceStatus ImmaturePoint::trace(const GradientPyramid& target, const Pinhole& c
     e_best = e_new;
   }
   last_energy_ = e_best;
-  quality_ = second < std::numeric_limits<float>::max() ? second / std::max(e_best, 1e-6F) : 0.0F;
+  // A segment too short for a second minimum (>= 2 px away) cannot measure the ambiguity: the
+  // quality of the earlier, wider search stands.
+  if (second < std::numeric_limits<float>::max()) {
+    quality_ = second / std::max(e_best, 1e-6F);
+  }
   if (e_best > config.max_energy * static_cast<float>(kPatternSize)) {
     return finish(TraceStatus::Outlier);
   }

@@ -20,5 +20,7 @@ inline constexpr std::array<std::array<int, 2>, kPatternSize> kPattern = {{
 }};
 // Pixels a pattern reaches from its centre (for border checks).
 inline constexpr int kPatternRadius = 2;
+inline constexpr int kPatternCentre = 4;  // the (0, 0) entry
+static_assert(kPattern[kPatternCentre][0] == 0 && kPattern[kPatternCentre][1] == 0);
 
 }  // namespace lumaslam::direct

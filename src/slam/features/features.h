@@ -33,6 +33,13 @@ struct Feature {
   Descriptor descriptor{};
 };
 
+// A track's position in one frame (what is handed between pipeline stages).
+struct TrackPoint {
+  std::uint32_t track_id = 0;
+  float x = 0.0F;  // level-0 pixel
+  float y = 0.0F;
+};
+
 struct Point2f {
   float x = 0.0F;
   float y = 0.0F;

@@ -22,7 +22,7 @@ std::string errorOf(const std::string& yaml) {
 
 TEST(Config, BuiltInDefaultsParseAndAreSane) {
   const AppConfig cfg = defaults();
-  EXPECT_EQ(cfg.pipeline.pool_slots, 24);
+  EXPECT_EQ(cfg.pipeline.pool_slots, 32);
   EXPECT_EQ(cfg.pipeline.ring_capacity, 8);
   EXPECT_GE(cfg.pipeline.pyramid_levels, 1);
   EXPECT_EQ(cfg.photometric_mode, PhotometricMode::Auto);

@@ -20,3 +20,13 @@ lumaslam_add_test(slam_direct_tracker_test SOURCES direct_tracker_test.cpp
 lumaslam_add_test(slam_direct_alloc_test SOURCES direct_alloc_test.cpp
                   DEPS lumaslam_direct lumaslam_sim lumaslam_photometric lumaslam_pipeline
                        lumaslam_alloc_counter LABELS unit)
+# The odometry end to end on simulated frames (its own binary: it links the allocation counter).
+lumaslam_add_test(slam_odometry_test SOURCES odometry_test.cpp
+                  DEPS lumaslam_direct lumaslam_features lumaslam_sim lumaslam_photometric
+                       lumaslam_eval lumaslam_pipeline lumaslam_alloc_counter LABELS unit)
+# Two-view initialisation (essential / homography RANSAC, decomposition, triangulation) on
+# synthetic correspondences.
+lumaslam_add_test(slam_two_view_test SOURCES two_view_test.cpp DEPS lumaslam_direct LABELS unit)
+# Its own binary: it replaces the process allocator (pipeline/alloc_counter.h).
+lumaslam_add_test(slam_two_view_alloc_test SOURCES two_view_alloc_test.cpp
+                  DEPS lumaslam_direct lumaslam_pipeline lumaslam_alloc_counter LABELS unit)

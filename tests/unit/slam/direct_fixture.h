@@ -66,6 +66,9 @@ class SimFrames {
       gp->allocate(w, h, levels);
       gp->build(*pyr);
       pyramids_.push_back(std::move(pyr));
+      auto kept = std::make_unique<ImageU8>(w, h);
+      std::copy(raw.data(), raw.data() + raw.pixelCount(), kept->data());
+      raws_.push_back(std::move(kept));
       gradients_.push_back(std::move(gp));
       infos_.push_back(info);
     }
@@ -80,6 +83,8 @@ class SimFrames {
   [[nodiscard]] ImageView<const float> image(int i) const {
     return pyramids_[static_cast<std::size_t>(i)]->level(0);
   }
+  // The 8-bit frame as the camera gave it (what the ORB front end tracks on).
+  [[nodiscard]] const ImageU8& raw(int i) const { return *raws_[static_cast<std::size_t>(i)]; }
   [[nodiscard]] const PyramidF32& pyramid(int i) const {
     return *pyramids_[static_cast<std::size_t>(i)];
   }
@@ -104,6 +109,7 @@ class SimFrames {
   std::unique_ptr<sim::Simulator> sim_;
   Pinhole camera_;
   std::vector<std::unique_ptr<PyramidF32>> pyramids_;
+  std::vector<std::unique_ptr<ImageU8>> raws_;
   std::vector<std::unique_ptr<GradientPyramid>> gradients_;
   std::vector<sim::FrameInfo> infos_;
   bool ok_ = false;

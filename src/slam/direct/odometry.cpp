@@ -1,0 +1,695 @@
+#include "slam/direct/odometry.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+namespace lumaslam::direct {
+
+namespace {
+constexpr std::size_t kMaxGuesses = 16;
+
+std::int64_t nowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+AffineBrightness compose(const AffineBrightness& ref_abs, const AffineBrightness& rel) {
+  // I_f = e^rel.a I_ref + rel.b, I_ref = e^ref.a L + ref.b.
+  return {ref_abs.a + rel.a, rel.b + std::exp(rel.a) * ref_abs.b};
+}
+AffineBrightness relative(const AffineBrightness& host_abs, const AffineBrightness& target_abs) {
+  const double a = target_abs.a - host_abs.a;
+  return {a, target_abs.b - std::exp(a) * host_abs.b};
+}
+}  // namespace
+
+const char* toString(OdometryState s) {
+  switch (s) {
+    case OdometryState::Initializing:
+      return "initializing";
+    case OdometryState::Tracking:
+      return "tracking";
+    case OdometryState::Lost:
+      return "lost";
+  }
+  return "?";
+}
+
+Result<void> Odometry::configure(const OdometryConfig& config, const Pinhole& camera, int width,
+                                 int height) {
+  if (config.active_points < 1 || config.max_frames < 1 || config.max_keyframes < 2 ||
+      config.max_map_points < 0 || config.init_min_tracks < 8 || config.max_lost_frames < 1) {
+    return usageError(
+        "odometry: active_points, max_frames, max_keyframes, init_min_tracks (>= 8) and "
+        "max_lost_frames must be positive");
+  }
+  config_ = config;
+  camera_ = camera;
+  width_ = width;
+  height_ = height;
+  DirectTrackerConfig tc = config.tracker;
+  tc.levels = config.levels;
+  tc.max_points = std::max(tc.max_points, config.active_points * 2);
+  tc.full_pattern = config.track_full_pattern;
+  if (auto r = tracker_.configure(tc, camera, width, height); !r) {
+    return r;
+  }
+  WindowConfig wc = config.window;
+  wc.levels = config.levels;  // the tracker aligns against the newest keyframe's pyramid
+  wc.max_points = std::max(wc.max_points, config.active_points + config.active_points / 2);
+  wc.affine_prior_a = config.calibrated ? config.affine_prior_a : 0.0;
+  wc.affine_prior_b = config.calibrated ? config.affine_prior_b : 0.0;
+  config_.window = wc;
+  if (auto r = window_.configure(wc, camera, width, height); !r) {
+    return r;
+  }
+  if (auto r = selector_.configure(width, height, config.selector); !r) {
+    return r;
+  }
+  frame_gp_.allocate(width, height, config.levels);
+  const auto cand = static_cast<std::size_t>(config.selector.target) * 2;
+  candidates_.assign(cand, Candidate{});
+  for (auto& s : immature_) {
+    s.points.assign(cand, ImmaturePoint{});
+    s.alive.assign(cand, 0);
+    s.count = 0;
+  }
+  ref_points_.assign(static_cast<std::size_t>(wc.max_points), ReferencePoint{});
+  occ_cell_ = std::max(
+      2, static_cast<int>(std::sqrt(static_cast<double>(width) * height / config.active_points)));
+  occ_w_ = (width + occ_cell_ - 1) / occ_cell_;
+  occ_h_ = (height + occ_cell_ - 1) / occ_cell_;
+  occupancy_.assign(static_cast<std::size_t>(occ_w_) * occ_h_, 0);
+  const std::size_t max_tracks = 4096;
+  init_ref_tracks_.assign(max_tracks, InitTrack{});
+  init_x1_.assign(max_tracks, Eigen::Vector2d::Zero());
+  init_x2_.assign(max_tracks, Eigen::Vector2d::Zero());
+  flow_scratch_.assign(max_tracks, 0.0F);
+  TwoViewConfig e_only = config.two_view;
+  e_only.homography_ratio = 2.0;  // never the homography
+  if (!two_view_.configure(static_cast<int>(max_tracks), config.two_view) ||
+      !two_view_e_.configure(static_cast<int>(max_tracks), e_only)) {
+    return usageError("odometry: invalid two-view configuration");
+  }
+  frames_.assign(static_cast<std::size_t>(config.max_frames), FrameRecord{});
+  keyframes_.assign(static_cast<std::size_t>(config.max_keyframes), KeyframeRecord{});
+  map_.assign(static_cast<std::size_t>(config.max_map_points), MapPoint{});
+  num_frames_ = 0;
+  num_keyframes_ = 0;
+  num_map_ = 0;
+  counters_ = {};
+  resetMap();
+  return {};
+}
+
+void Odometry::setFrameCorrection(bool calibrated, std::uint64_t tables_version) {
+  config_.calibrated = calibrated;
+  tables_version_ = tables_version;
+}
+
+bool Odometry::brightnessFixed(int slot) const {
+  const auto s = static_cast<std::size_t>(slot);
+  return config_.calibrated && slot_calibrated_[s] && slot_version_[s] == tables_version_;
+}
+
+void Odometry::stampSlot(int slot) {
+  slot_calibrated_[static_cast<std::size_t>(slot)] = config_.calibrated;
+  slot_version_[static_cast<std::size_t>(slot)] = tables_version_;
+}
+
+void Odometry::updateWindowPrior() {
+  // The prior a = b = 0 holds only between frames corrected with the same trusted tables; a
+  // window mixing tables (the calibration was just validated or re-estimated) stays free.
+  bool fixed = true;
+  for (int s : window_.order()) {
+    fixed = fixed && brightnessFixed(s);
+  }
+  window_.setAffinePrior(fixed ? config_.affine_prior_a : 0.0,
+                         fixed ? config_.affine_prior_b : 0.0);
+}
+
+void Odometry::resetMap() {
+  window_.reset();
+  for (auto& s : immature_) {
+    s.count = 0;
+    s.record = -1;
+  }
+  state_ = OdometryState::Initializing;
+  have_init_ref_ = false;
+  ref_slot_ = -1;
+  num_ref_points_ = 0;
+  lost_in_row_ = 0;
+  first_rmse_ = -1.0;
+  last_rmse_ = -1.0;
+  T_last_ref_ = SE3d();
+  T_velocity_ = SE3d();
+  last_affine_ = {};
+}
+
+int Odometry::addKeyframeRecord(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw) {
+  if (num_keyframes_ >= keyframes_.size()) {
+    return -1;
+  }
+  KeyframeRecord& r = keyframes_[num_keyframes_];
+  r.frame = frame;
+  r.t_ns = t_ns;
+  r.T_cw = T_cw;
+  r.segment = segment_;
+  return static_cast<int>(num_keyframes_++);
+}
+
+void Odometry::recordFrame(std::int64_t frame, std::int64_t t_ns, std::int32_t kf,
+                           const SE3d& T_f_kf) {
+  ++counters_.tracked;
+  if (num_frames_ >= frames_.size()) {
+    return;
+  }
+  frames_[num_frames_++] = {frame, t_ns, kf, T_f_kf};
+}
+
+SE3d Odometry::worldPose(const FrameRecord& r) const {
+  if (r.keyframe < 0) {
+    return {};
+  }
+  return (r.T_f_kf * keyframes_[static_cast<std::size_t>(r.keyframe)].T_cw).inverse();
+}
+
+FrameResult Odometry::process(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                              std::span<const features::TrackPoint> tracks) {
+  ++counters_.frames;
+  frame_gp_.build(pyramid);
+  if (state_ == OdometryState::Initializing) {
+    return initialize(frame, t_ns, pyramid, tracks);
+  }
+  return track(frame, t_ns, pyramid);
+}
+
+void Odometry::selectCandidates(int slot, const PyramidF32& pyramid) {
+  SlotImmature& s = immature_[static_cast<std::size_t>(slot)];
+  s.count = 0;
+  const int n = selector_.select(pyramid.level(0), {}, candidates_);
+  const GradientPyramid& gp = window_.pyramid(slot);
+  for (int i = 0; i < n && s.count < s.points.size(); ++i) {
+    const Candidate& c = candidates_[static_cast<std::size_t>(i)];
+    if (s.points[s.count].init(gp, c.x, c.y, config_.tracker.gradient_weight_c)) {
+      s.alive[s.count] = 1;
+      ++s.count;
+    }
+  }
+}
+
+void Odometry::startReference(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                              std::span<const features::TrackPoint> tracks) {
+  if (have_init_ref_ && num_keyframes_ > 0) {
+    --num_keyframes_;  // the previous reference never became a keyframe
+  }
+  window_.reset();
+  for (auto& s : immature_) {
+    s.count = 0;
+    s.record = -1;
+  }
+  const int rec = addKeyframeRecord(frame, t_ns, SE3d());
+  const int slot = window_.addKeyframe(rec, SE3d(), {});
+  std::swap(window_.pyramid(slot), frame_gp_);
+  stampSlot(slot);
+  immature_[static_cast<std::size_t>(slot)].record = rec;
+  selectCandidates(slot, pyramid);
+  num_init_ref_tracks_ = 0;
+  for (const features::TrackPoint& t : tracks) {
+    if (num_init_ref_tracks_ >= init_ref_tracks_.size()) {
+      break;
+    }
+    init_ref_tracks_[num_init_ref_tracks_++] = {t.track_id, t.x, t.y};
+  }
+  std::sort(init_ref_tracks_.begin(),
+            init_ref_tracks_.begin() + static_cast<std::ptrdiff_t>(num_init_ref_tracks_),
+            [](const InitTrack& a, const InitTrack& b) { return a.id < b.id; });
+  have_init_ref_ = true;
+  init_ref_frame_ = frame;
+  init_ref_t_ = t_ns;
+}
+
+FrameResult Odometry::initialize(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                                 std::span<const features::TrackPoint> tracks) {
+  FrameResult res;
+  res.state = OdometryState::Initializing;
+  ++counters_.initializing;
+  if (!have_init_ref_) {
+    startReference(frame, t_ns, pyramid, tracks);
+    return res;
+  }
+  // Correspondences with the reference by track id.
+  std::size_t n = 0;
+  const auto* begin = init_ref_tracks_.data();
+  const auto* end = begin + num_init_ref_tracks_;
+  for (const features::TrackPoint& t : tracks) {
+    const auto* it = std::lower_bound(
+        begin, end, t.track_id, [](const InitTrack& a, std::uint32_t id) { return a.id < id; });
+    if (it == end || it->id != t.track_id || n >= init_x1_.size()) {
+      continue;
+    }
+    init_x1_[n] = camera_.unproject(it->x, it->y).head<2>();
+    init_x2_[n] = camera_.unproject(t.x, t.y).head<2>();
+    flow_scratch_[n] = std::hypot(t.x - it->x, t.y - it->y);
+    ++n;
+  }
+  const std::int64_t age = frame - init_ref_frame_;
+  if (static_cast<int>(n) < config_.init_min_tracks || age > config_.init_max_frames) {
+    // The reference is lost or stale (a camera at rest stays here for good: no map from no
+    // parallax).
+    startReference(frame, t_ns, pyramid, tracks);
+    return res;
+  }
+  const auto mid = static_cast<std::ptrdiff_t>(n / 2);
+  std::nth_element(flow_scratch_.begin(), flow_scratch_.begin() + mid,
+                   flow_scratch_.begin() + static_cast<std::ptrdiff_t>(n));
+  const float median_flow = flow_scratch_[static_cast<std::size_t>(mid)];
+  if (median_flow < config_.init_min_flow * static_cast<float>(width_ + height_)) {
+    return res;
+  }
+  ++counters_.init_attempts;
+  const TwoViewResult* tvp =
+      &two_view_.estimate({init_x1_.data(), n}, {init_x2_.data(), n}, camera_.fx);
+  if (!tvp->ok && tvp->model == TwoViewModel::Homography) {
+    // At a small baseline a homography explains a 3-D scene about as well as the essential
+    // matrix (the ratio rule then picks it) and its decomposition is two-fold ambiguous: the
+    // essential matrix decides.
+    tvp = &two_view_e_.estimate({init_x1_.data(), n}, {init_x2_.data(), n}, camera_.fx);
+  }
+  const TwoViewResult& tv = *tvp;
+  if (!tv.ok) {
+    spdlog::debug(
+        "odometry: init frame {}: two-view refused: {} ({} tracks, flow {:.1f} px, model {}, "
+        "inliers {}, good {} vs {}, SH {:.0f} SE {:.0f}, parallax {:.2f})",
+        frame, tv.reason, n, median_flow, static_cast<int>(tv.model), tv.model_inliers,
+        tv.best_good, tv.second_good, tv.score_homography, tv.score_essential,
+        tv.median_parallax_deg);
+    return res;
+  }
+  // Scale: median depth of the triangulated features = 1.
+  for (std::size_t i = 0, k = 0; i < n; ++i) {
+    if (tv.inlier[i] != 0U) {
+      flow_scratch_[k++] = static_cast<float>(tv.points_1[i].z());
+    }
+  }
+  const auto good = static_cast<std::size_t>(std::count(tv.inlier.begin(), tv.inlier.end(), 1));
+  if (good < 8) {
+    return res;
+  }
+  std::nth_element(flow_scratch_.begin(),
+                   flow_scratch_.begin() + static_cast<std::ptrdiff_t>(good / 2),
+                   flow_scratch_.begin() + static_cast<std::ptrdiff_t>(good));
+  const double median_depth = flow_scratch_[good / 2];
+  if (!(median_depth > 0.0)) {
+    return res;
+  }
+  const SE3d T_21(tv.T_2_1.rotationMatrix(), tv.T_2_1.translation() / median_depth);
+
+  // Trace the reference's candidates into this frame with the two-view pose.
+  const int slot0 = window_.order()[0];
+  SlotImmature& im = immature_[static_cast<std::size_t>(slot0)];
+  TraceConfig trace = config_.trace;
+  trace.max_search_px = std::max(trace.max_search_px, 3.0F * median_flow);
+  int found = 0;
+  for (std::size_t i = 0; i < im.count; ++i) {
+    const TraceStatus st = im.points[i].trace(frame_gp_, camera_, T_21, {}, trace);
+    if (st == TraceStatus::Good && im.points[i].bounded()) {
+      ++found;
+    }
+  }
+  if (found < config_.init_min_points) {
+    spdlog::debug("odometry: init frame {}: only {} of {} points traced", frame, found, im.count);
+    return res;
+  }
+  for (std::size_t i = 0; i < im.count; ++i) {
+    ImmaturePoint& p = im.points[i];
+    if (p.lastStatus() == TraceStatus::Good && p.bounded() &&
+        window_.addPoint(slot0, p.u(), p.v(), p.idepth())) {
+      im.alive[i] = 0;
+    }
+  }
+  const std::int32_t rec0 = im.record;
+  const int rec1 = addKeyframeRecord(frame, t_ns, T_21);
+  const int slot1 = window_.addKeyframe(rec1, T_21, {});
+  std::swap(window_.pyramid(slot1), frame_gp_);
+  stampSlot(slot1);
+  immature_[static_cast<std::size_t>(slot1)].record = rec1;
+  updateWindowPrior();
+  ++counters_.optimizations;
+  const OptimizeStats os = window_.optimize(config_.optimize_iterations * 2);
+  counters_.last_rmse = os.rmseAfter();
+  spdlog::info(
+      "odometry: initialised at frame {} from frame {} ({} tracks, {} inliers, parallax {:.2f} "
+      "deg, {} points traced); window rmse {:.2f}",
+      frame, init_ref_frame_, n, tv.inliers, tv.median_parallax_deg, found, os.rmseAfter());
+  for (int s : window_.order()) {
+    keyframes_[static_cast<std::size_t>(window_.keyframe(s).id)].T_cw = window_.keyframe(s).T_cw;
+  }
+  selectCandidates(slot1, pyramid);
+  ref_slot_ = slot1;
+  setTrackingReference();
+  const SE3d T_21_opt = window_.keyframe(slot1).T_cw * window_.keyframe(slot0).T_cw.inverse();
+  T_velocity_ = SE3d::exp(T_21_opt.log() / static_cast<double>(std::max<std::int64_t>(1, age)));
+  T_last_ref_ = SE3d();
+  last_affine_ = {};
+  first_rmse_ = -1.0;
+  have_init_ref_ = false;
+  state_ = OdometryState::Tracking;
+  counters_.initialized_at_frame = frame;
+  counters_.keyframes += 2;
+  // The reference frame and this one are tracked (their waits are not).
+  counters_.initializing -= std::min<std::uint64_t>(counters_.initializing, 2);
+  recordFrame(init_ref_frame_, init_ref_t_, rec0, SE3d());
+  recordFrame(frame, t_ns, rec1, SE3d());
+  res.state = state_;
+  res.tracked = true;
+  res.keyframe = true;
+  res.T_cw = window_.keyframe(slot1).T_cw;
+  return res;
+}
+
+void Odometry::setTrackingReference() {
+  num_ref_points_ = window_.projectInto(ref_slot_, ref_points_);
+  tracker_.setReference(window_.pyramid(ref_slot_),
+                        {ref_points_.data(), static_cast<std::size_t>(num_ref_points_)});
+}
+
+FrameResult Odometry::track(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid) {
+  FrameResult res;
+  const SE3d& T_ref_w = window_.keyframe(ref_slot_).T_cw;
+  const AffineBrightness ref_abs = window_.keyframe(ref_slot_).affine;
+  // Guesses: constant velocity, no motion, twice and half the velocity, and the constant
+  // velocity with small rotations about each axis.
+  std::size_t ng = 0;
+  const SE3d cv = T_velocity_ * T_last_ref_;
+  guesses_[ng++] = cv;
+  guesses_[ng++] = T_last_ref_;
+  guesses_[ng++] = T_velocity_ * T_velocity_ * T_last_ref_;
+  guesses_[ng++] = SE3d::exp(0.5 * T_velocity_.log()) * T_last_ref_;
+  constexpr double kRot = 0.02;  // rad
+  for (int axis = 0; axis < 3 && ng + 2 <= kMaxGuesses; ++axis) {
+    for (double sgn : {-1.0, 1.0}) {
+      Eigen::Matrix<double, 6, 1> xi = Eigen::Matrix<double, 6, 1>::Zero();
+      xi(3 + axis) = sgn * kRot;
+      guesses_[ng++] = SE3d::exp(xi) * cv;
+    }
+  }
+  AffinePrior prior;
+  // The photometric correction changed (the calibration published new tables): brightness may
+  // have jumped; guess it from the means instead of the last frame's.
+  AffineBrightness affine_guess = last_affine_;
+  const bool tables_changed = tables_version_ != last_tables_version_;
+  last_tables_version_ = tables_version_;
+  if (tables_changed) {
+    affine_guess = tracker_.estimateAffine(frame_gp_, cv);
+  }
+  if (brightnessFixed(ref_slot_)) {
+    // Towards absolute (0, 0).
+    prior.mean = relative(ref_abs, {});
+    prior.weight_a = config_.affine_prior_a;
+    prior.weight_b = config_.affine_prior_b;
+  }
+  const std::int64_t t0 = nowNs();
+  // The constant-velocity guess alone first (DSO's order); the others only when it ends lost or
+  // fits clearly worse than the last frame did.
+  TrackResult tr = tracker_.track(frame_gp_, {guesses_.data(), 1}, affine_guess, prior);
+  if (!tr.ok || (last_rmse_ > 0.0 && tr.rmse > config_.retry_rmse_factor * last_rmse_)) {
+    const TrackResult all = tracker_.track(frame_gp_, {guesses_.data(), ng}, affine_guess, prior);
+    if (all.ok && (!tr.ok || all.rmse < tr.rmse)) {
+      tr = all;
+    }
+  }
+  res.track = tr;
+  const std::int64_t t1 = nowNs();
+  timing_.track_ns += t1 - t0;
+  spdlog::debug(
+      "odometry: frame {} {} rmse {:.2f} inliers {:.3f} points {} hyp {} it {} a {:.3f} b {:.2f}",
+      frame, tr.ok ? "ok" : "LOST", tr.rmse, tr.inlier_fraction, tr.points_used, tr.hypothesis,
+      tr.iterations, tr.affine.a, tr.affine.b);
+  if (!tr.ok) {
+    ++counters_.lost;
+    ++lost_in_row_;
+    state_ = OdometryState::Lost;
+    res.state = state_;
+    if (lost_in_row_ >= config_.max_lost_frames) {
+      spdlog::warn("odometry: lost for {} frames at frame {}: re-initialising", lost_in_row_,
+                   frame);
+      ++counters_.reinitializations;
+      ++segment_;
+      resetMap();
+      startReference(frame, t_ns, pyramid, {});
+    }
+    return res;
+  }
+  lost_in_row_ = 0;
+  last_rmse_ = tr.rmse;
+  state_ = OdometryState::Tracking;
+  T_velocity_ = tr.T_target_ref * T_last_ref_.inverse();
+  T_last_ref_ = tr.T_target_ref;
+  last_affine_ = tr.affine;
+  const SE3d T_fw = tr.T_target_ref * T_ref_w;
+  const AffineBrightness f_abs = compose(ref_abs, tr.affine);
+  res.state = state_;
+  res.tracked = true;
+  res.T_cw = T_fw;
+  const std::int32_t ref_rec = immature_[static_cast<std::size_t>(ref_slot_)].record;
+
+  if (needKeyframe(tr)) {
+    makeKeyframe(frame, t_ns, T_fw, f_abs, pyramid);
+    timing_.keyframe_ns += nowNs() - t1;
+    res.keyframe = true;
+    recordFrame(frame, t_ns, immature_[static_cast<std::size_t>(ref_slot_)].record, SE3d());
+    res.T_cw = window_.keyframe(ref_slot_).T_cw;
+    return res;
+  }
+  if (first_rmse_ < 0.0) {
+    first_rmse_ = tr.rmse;
+  }
+  // Every immature point of the window learns from this frame.
+  for (int s : window_.order()) {
+    SlotImmature& im = immature_[static_cast<std::size_t>(s)];
+    const WindowKeyframeState& kf = window_.keyframe(s);
+    const SE3d T_fh = T_fw * kf.T_cw.inverse();
+    const AffineBrightness rel = relative(kf.affine, f_abs);
+    for (std::size_t i = 0; i < im.count; ++i) {
+      if (im.alive[i] == 0U) {
+        continue;
+      }
+      const TraceStatus st = im.points[i].trace(frame_gp_, camera_, T_fh, rel, config_.trace);
+      if (st == TraceStatus::Outlier || st == TraceStatus::OutOfBounds) {
+        im.alive[i] = 0;
+      }
+    }
+  }
+  timing_.trace_ns += nowNs() - t1;
+  recordFrame(frame, t_ns, ref_rec, tr.T_target_ref);
+  return res;
+}
+
+bool Odometry::needKeyframe(const TrackResult& tr) const {
+  if (first_rmse_ > 0.0 && tr.rmse > config_.kf_rmse_factor * first_rmse_) {
+    return true;
+  }
+  const Eigen::Matrix3d R = tr.T_target_ref.rotationMatrix();
+  const Eigen::Vector3d t = tr.T_target_ref.translation();
+  double sum_t = 0.0;
+  double sum_rt = 0.0;
+  int n = 0;
+  const int step = std::max(1, num_ref_points_ / 500);
+  for (int i = 0; i < num_ref_points_; i += step) {
+    const ReferencePoint& p = ref_points_[static_cast<std::size_t>(i)];
+    const Eigen::Vector3d X = camera_.unproject(p.u, p.v) / static_cast<double>(p.idepth);
+    const Eigen::Vector3d Xt = X + t;
+    const Eigen::Vector3d X_rt = R * X + t;
+    if (Xt.z() <= 1e-6 || X_rt.z() <= 1e-6) {
+      continue;
+    }
+    const auto pu = static_cast<double>(p.u);
+    const auto pv = static_cast<double>(p.v);
+    const double ut = camera_.fx * Xt.x() / Xt.z() + camera_.cx - pu;
+    const double vt = camera_.fy * Xt.y() / Xt.z() + camera_.cy - pv;
+    const double urt = camera_.fx * X_rt.x() / X_rt.z() + camera_.cx - pu;
+    const double vrt = camera_.fy * X_rt.y() / X_rt.z() + camera_.cy - pv;
+    sum_t += ut * ut + vt * vt;
+    sum_rt += urt * urt + vrt * vrt;
+    ++n;
+  }
+  if (n == 0) {
+    return true;
+  }
+  const double scale = 1120.0 / static_cast<double>(width_ + height_);
+  const double score = config_.kf_weight_t * scale * std::sqrt(sum_t / n) +
+                       config_.kf_weight_rt * scale * std::sqrt(sum_rt / n) +
+                       config_.kf_weight_affine * std::abs(tr.affine.a);
+  return score > 1.0;
+}
+
+void Odometry::marginalizeSlot(int slot) {
+  const WindowKeyframeState& kf = window_.keyframe(slot);
+  if (kf.id >= 0) {
+    keyframes_[static_cast<std::size_t>(kf.id)].T_cw = kf.T_cw;
+  }
+  const std::size_t room = map_.size() - num_map_;
+  const int written = window_.marginalize(slot, {map_.data() + num_map_, room});
+  num_map_ += static_cast<std::size_t>(written);
+  counters_.marginalized_points += static_cast<std::uint64_t>(written);
+  immature_[static_cast<std::size_t>(slot)].count = 0;
+  immature_[static_cast<std::size_t>(slot)].record = -1;
+}
+
+void Odometry::marginalizeOne() {
+  const auto order = window_.order();
+  const int newest = window_.newest();
+  int chosen = order[0];
+  // A keyframe whose points the newest hardly sees any more goes first (DSO's rule).
+  for (std::size_t i = 0; i + 2 < order.size(); ++i) {
+    const int s = order[i];
+    int hosted = 0;
+    for (const WindowPoint& p : window_.pointStore()) {
+      hosted += p.host == s ? 1 : 0;
+    }
+    const int seen = window_.pointsSeenIn(s, newest);
+    if (hosted > 0 && seen < hosted / 20) {
+      chosen = s;
+      break;
+    }
+  }
+  marginalizeSlot(chosen);
+}
+
+void Odometry::activatePoints(int new_slot) {
+  std::fill(occupancy_.begin(), occupancy_.end(), 0);
+  const int n_proj = window_.projectInto(new_slot, ref_points_);
+  for (int i = 0; i < n_proj; ++i) {
+    const ReferencePoint& p = ref_points_[static_cast<std::size_t>(i)];
+    const int cx = static_cast<int>(p.u) / occ_cell_;
+    const int cy = static_cast<int>(p.v) / occ_cell_;
+    occupancy_[static_cast<std::size_t>(cy) * occ_w_ + cx] = 1;
+  }
+  const WindowKeyframeState& nk = window_.keyframe(new_slot);
+  if (spdlog::should_log(spdlog::level::debug)) {
+    std::array<int, 8> h{};
+    for (int s : window_.order()) {
+      const SlotImmature& im = immature_[static_cast<std::size_t>(s)];
+      for (std::size_t i = 0; i < im.count; ++i) {
+        if (im.alive[i] == 0U)
+          continue;
+        const ImmaturePoint& p = im.points[i];
+        ++h[0];
+        h[1] += p.bounded() ? 1 : 0;
+        h[2 + static_cast<int>(p.lastStatus())] += 1;
+        h[7] += p.quality() >= config_.min_quality ? 1 : 0;
+        h[4] += (p.idepthMax() - p.idepthMin()) <= config_.max_relative_interval * p.idepth() ? 1000
+                                                                                              : 0;
+      }
+    }
+    spdlog::debug(
+        "immature: alive {} bounded {} good {} skipped {} oob {} outlier {} badcond {} pass {}",
+        h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7]);
+  }
+  for (int s : window_.order()) {
+    if (s == new_slot || window_.points() >= config_.active_points) {
+      continue;
+    }
+    SlotImmature& im = immature_[static_cast<std::size_t>(s)];
+    const SE3d T_nh = nk.T_cw * window_.keyframe(s).T_cw.inverse();
+    for (std::size_t i = 0; i < im.count && window_.points() < config_.active_points; ++i) {
+      if (im.alive[i] == 0U) {
+        continue;
+      }
+      const ImmaturePoint& p = im.points[i];
+      const TraceStatus st = p.lastStatus();
+      if (!p.bounded() || !(st == TraceStatus::Good || st == TraceStatus::Skipped) ||
+          p.quality() < config_.min_quality) {
+        continue;
+      }
+      const float mid = p.idepth();
+      if (!(mid > 0.0F) || (p.idepthMax() - p.idepthMin()) > config_.max_relative_interval * mid) {
+        continue;
+      }
+      const Eigen::Vector3d X = T_nh * (camera_.unproject(p.u(), p.v()) / static_cast<double>(mid));
+      if (X.z() <= 1e-6) {
+        continue;
+      }
+      const double u = camera_.fx * X.x() / X.z() + camera_.cx;
+      const double v = camera_.fy * X.y() / X.z() + camera_.cy;
+      if (!(u >= 0.0 && v >= 0.0 && u < width_ && v < height_)) {
+        continue;
+      }
+      const std::size_t cell = static_cast<std::size_t>(static_cast<int>(v) / occ_cell_) * occ_w_ +
+                               static_cast<std::size_t>(static_cast<int>(u) / occ_cell_);
+      if (occupancy_[cell] != 0U) {
+        continue;
+      }
+      if (window_.addPoint(s, p.u(), p.v(), mid)) {
+        occupancy_[cell] = 1;
+        im.alive[i] = 0;
+        ++counters_.activated;
+      }
+    }
+  }
+}
+
+void Odometry::makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw,
+                            const AffineBrightness& affine, const PyramidF32& pyramid) {
+  const std::int64_t k0 = nowNs();
+  if (window_.full()) {
+    marginalizeOne();
+  }
+  const std::int64_t k1 = nowNs();
+  timing_.marginalize_ns += k1 - k0;
+  const int rec = addKeyframeRecord(frame, t_ns, T_cw);
+  const int slot = window_.addKeyframe(rec < 0 ? -1 : rec, T_cw, affine);
+  std::swap(window_.pyramid(slot), frame_gp_);
+  stampSlot(slot);
+  immature_[static_cast<std::size_t>(slot)].record = rec;
+  ++counters_.keyframes;
+  updateWindowPrior();
+  activatePoints(slot);
+  const std::int64_t k2 = nowNs();
+  timing_.activate_ns += k2 - k1;
+  ++counters_.optimizations;
+  const OptimizeStats os = window_.optimize(config_.optimize_iterations);
+  timing_.optimize_ns += nowNs() - k2;
+  counters_.last_rmse = os.rmseAfter();
+  spdlog::debug(
+      "odometry: keyframe {} (frame {}): window {} kf, {} points ({} activated), energy {:.0f} -> "
+      "{:.0f}, rmse {:.2f}, {} it ({} accepted), {} residuals, {} dropped pts",
+      rec, frame, window_.keyframes(), window_.points(), counters_.activated, os.energy_before,
+      os.energy_after, os.rmseAfter(), os.iterations, os.accepted, os.residuals, os.removed_points);
+  for (int s : window_.order()) {
+    const auto id = window_.keyframe(s).id;
+    if (id >= 0) {
+      keyframes_[static_cast<std::size_t>(id)].T_cw = window_.keyframe(s).T_cw;
+    }
+  }
+  selectCandidates(slot, pyramid);
+  ref_slot_ = slot;
+  setTrackingReference();
+  T_last_ref_ = SE3d();
+  last_affine_ = {};
+  first_rmse_ = -1.0;
+}
+
+void Odometry::finish() {
+  for (int s : window_.order()) {
+    const WindowKeyframeState& kf = window_.keyframe(s);
+    if (kf.id >= 0) {
+      keyframes_[static_cast<std::size_t>(kf.id)].T_cw = kf.T_cw;
+    }
+  }
+  for (const WindowPoint& p : window_.pointStore()) {
+    if (num_map_ >= map_.size()) {
+      ++counters_.map_points_dropped;
+      continue;
+    }
+    map_[num_map_++] = window_.worldPoint(p);
+  }
+}
+
+}  // namespace lumaslam::direct

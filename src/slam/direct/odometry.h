@@ -1,0 +1,271 @@
+#pragma once
+// Monocular direct visual odometry on photometrically corrected frames (DESIGN.md §5, issue 6):
+// the pieces of src/slam/direct put together.
+//
+// Per frame (process()):
+//   Initialising: the first frame is the reference; ORB tracks (the front end's, shared with
+//     the calibration) that survive to a later frame give correspondences; once their median
+//     flow is large enough, two-view geometry (two_view.h) gives the relative pose, which must
+//     show parallax (a camera at rest or rotating in place never gives a map: it waits). The
+//     reference's selected points are then traced along their epipolar lines into that frame
+//     (immature_point.h), the ones found become the first active points, the two frames the
+//     first two keyframes, and a window optimisation refines all of it. Scale: the median
+//     depth of the triangulated features is 1.
+//   Tracking: coarse-to-fine direct alignment (direct_tracker.h) against the window's points
+//     projected into the newest keyframe, from a constant-velocity guess and a few others;
+//     then every immature point of the window is traced into the frame.
+//   Keyframe (DSO's rule): mean flow of the reference points under the new pose (translation
+//     only, and full), the brightness change, or the alignment RMSE grown past twice that of
+//     the first frame after the keyframe. A new keyframe: marginalise one when the window is
+//     full (the oldest but the newest two, or any whose points the newest no longer sees),
+//     activate immature points with tight depth intervals, spread over the new keyframe,
+//     optimise the window, select new candidates in the new keyframe.
+//   Lost: the tracker's verdict. After max_lost_frames lost frames in a row the map is dropped
+//     and initialisation starts again (a new, unrelated coordinate frame: counted in
+//     reinitialisations; relocalisation is the loop-closure issue's).
+//
+// Outputs: per frame its pose relative to its reference keyframe (composed with that
+// keyframe's final pose at the end, as DSO writes its trajectory), per keyframe its pose
+// (updated while it is in the window), the marginalised points (the map).
+//
+// Memory: configure() allocates everything, bounded by the config (window, point stores,
+// immature points per keyframe, trajectory, keyframe and map records); process() allocates
+// nothing. Mapping runs in process() (synchronous, deterministic).
+//
+// Thread-safety: thread-bound.
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "core/error.h"
+#include "core/pyramid.h"
+#include "core/se3.h"
+#include "slam/direct/direct_tracker.h"
+#include "slam/direct/gradient_pyramid.h"
+#include "slam/direct/immature_point.h"
+#include "slam/direct/pinhole.h"
+#include "slam/direct/pixel_selector.h"
+#include "slam/direct/two_view.h"
+#include "slam/direct/window.h"
+#include "slam/features/feature_tracker.h"
+
+namespace lumaslam::direct {
+
+struct OdometryConfig {
+  int levels = 5;
+  DirectTrackerConfig tracker;
+  WindowConfig window;
+  SelectorConfig selector;  // target: candidates per keyframe
+  TraceConfig trace;
+  TwoViewConfig two_view;
+  int active_points = 2000;  // wanted in the window
+  int optimize_iterations = 6;
+  // Frame tracking with the whole pattern per point (else its centre pixel, DSO's choice).
+  bool track_full_pattern = false;
+  // Keyframe rule (DSO's weights): w_t sqrt(mean |flow_t|^2) + w_rt sqrt(mean |flow|^2) scaled
+  // to 640x480 (times 1120 / (w + h)), + w_a |a| > 1, or RMSE > factor x the first after it.
+  double kf_weight_t = 0.04;
+  double kf_weight_rt = 0.02;
+  double kf_weight_affine = 2.0;
+  double kf_rmse_factor = 2.0;
+  // Activation: an immature point qualifies when its last trace was good (or skipped with a
+  // bounded interval), quality >= min_quality and (max - min) / mid <= max_relative_interval.
+  float min_quality = 2.0F;
+  float max_relative_interval = 0.5F;
+  // Initialisation.
+  float init_min_flow = 0.02F;  // median track flow, fraction of (w + h)
+  int init_min_tracks = 60;
+  int init_min_points = 200;  // traced points needed to start
+  int init_max_frames = 90;   // the reference is renewed after this many frames
+  int max_lost_frames = 10;
+  // The other motion guesses are tried when the constant-velocity one is lost or its RMSE is
+  // above this factor times the last frame's.
+  double retry_rmse_factor = 1.5;
+  // Affine brightness: calibrated frames (normalised by exposure) have a = b = 0; prior weights
+  // per residual pixel when `calibrated`, free otherwise.
+  bool calibrated = true;
+  double affine_prior_a = 1e6;
+  double affine_prior_b = 1.0;
+  // Record sizes (bounded memory): frames, keyframes, map points.
+  int max_frames = 100000;
+  int max_keyframes = 20000;
+  int max_map_points = 1000000;
+};
+
+enum class OdometryState : std::uint8_t { Initializing = 0, Tracking, Lost };
+const char* toString(OdometryState s);
+
+struct FrameRecord {
+  std::int64_t frame = -1;
+  std::int64_t t_ns = 0;
+  std::int32_t keyframe = -1;  // index into keyframes(); -1 when not tracked
+  SE3d T_f_kf;                 // frame pose relative to its keyframe
+};
+
+struct KeyframeRecord {
+  std::int64_t frame = -1;
+  std::int64_t t_ns = 0;
+  SE3d T_cw;                 // latest estimate (final once marginalised)
+  std::int32_t segment = 0;  // map segment (increases at each re-initialisation)
+};
+
+struct OdometryCounters {
+  std::uint64_t frames = 0;
+  std::uint64_t tracked = 0;
+  std::uint64_t lost = 0;
+  std::uint64_t initializing = 0;  // frames spent waiting for parallax
+  std::uint64_t keyframes = 0;
+  std::uint64_t reinitializations = 0;
+  std::uint64_t marginalized_points = 0;
+  std::uint64_t map_points_dropped = 0;  // beyond max_map_points
+  std::int64_t initialized_at_frame = -1;
+  std::uint64_t init_attempts = 0;
+  std::uint64_t activated = 0;
+  std::uint64_t optimizations = 0;
+  double last_rmse = 0.0;
+};
+
+// Time spent per part (steady clock), summed over the run.
+struct OdometryTiming {
+  std::int64_t track_ns = 0;        // direct alignment
+  std::int64_t trace_ns = 0;        // immature point tracing
+  std::int64_t keyframe_ns = 0;     // keyframe: marginalisation, activation, window optimisation
+  std::int64_t marginalize_ns = 0;  // ... of which marginalisation
+  std::int64_t activate_ns = 0;     // ... activation
+  std::int64_t optimize_ns = 0;     // ... window optimisation
+};
+
+struct FrameResult {
+  OdometryState state = OdometryState::Initializing;
+  bool tracked = false;
+  bool keyframe = false;
+  SE3d T_cw;  // when tracked
+  TrackResult track;
+};
+
+class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
+ public:
+  Result<void> configure(const OdometryConfig& config, const Pinhole& camera, int width,
+                         int height);
+
+  // One frame: its corrected pyramid (level 0 = rectified image) and the ORB tracks of it.
+  FrameResult process(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                      std::span<const features::TrackPoint> tracks);
+
+  // How the next frames are corrected: calibrated (trusted tables, exposure-normalised) and the
+  // tables' version. The brightness prior a = b = 0 applies between frames of one trusted
+  // version only; otherwise (a, b) are free.
+  void setFrameCorrection(bool calibrated, std::uint64_t tables_version);
+
+  [[nodiscard]] OdometryState state() const { return state_; }
+  [[nodiscard]] const OdometryCounters& counters() const { return counters_; }
+  [[nodiscard]] const OdometryTiming& timing() const { return timing_; }
+  [[nodiscard]] std::span<const FrameRecord> frames() const {
+    return {frames_.data(), num_frames_};
+  }
+  [[nodiscard]] std::span<const KeyframeRecord> keyframes() const {
+    return {keyframes_.data(), num_keyframes_};
+  }
+  // Marginalised points, then (after finish()) the window's.
+  [[nodiscard]] std::span<const MapPoint> mapPoints() const { return {map_.data(), num_map_}; }
+  [[nodiscard]] int activePoints() const { return window_.points(); }
+  [[nodiscard]] const Window& window() const { return window_; }
+  // Writes the window's keyframe poses into their records and its points into the map (end of
+  // a run).
+  void finish();
+  // Camera-to-world pose of a recorded frame with its keyframe's latest pose.
+  [[nodiscard]] SE3d worldPose(const FrameRecord& r) const;
+
+ private:
+  struct InitTrack {
+    std::uint32_t id = 0;
+    float x = 0.0F;
+    float y = 0.0F;
+  };
+  struct SlotImmature {
+    std::vector<ImmaturePoint> points;
+    std::vector<std::uint8_t> alive;
+    std::size_t count = 0;
+    std::int32_t record = -1;  // keyframe record of the slot
+  };
+
+  FrameResult initialize(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                         std::span<const features::TrackPoint> tracks);
+  void startReference(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                      std::span<const features::TrackPoint> tracks);
+  FrameResult track(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid);
+  void selectCandidates(int slot, const PyramidF32& pyramid);
+  void traceInto(const SE3d& T_fw);
+  bool needKeyframe(const TrackResult& tr) const;
+  void makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw,
+                    const AffineBrightness& affine, const PyramidF32& pyramid);
+  void activatePoints(int new_slot);
+  void marginalizeOne();
+  void marginalizeSlot(int slot);
+  void setTrackingReference();
+  int addKeyframeRecord(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw);
+  void recordFrame(std::int64_t frame, std::int64_t t_ns, std::int32_t kf, const SE3d& T_f_kf);
+  void resetMap();
+  [[nodiscard]] bool brightnessFixed(int slot) const;
+  void stampSlot(int slot);
+  void updateWindowPrior();
+
+  OdometryConfig config_;
+  Pinhole camera_;
+  int width_ = 0;
+  int height_ = 0;
+  OdometryState state_ = OdometryState::Initializing;
+  OdometryCounters counters_;
+  OdometryTiming timing_;
+  std::uint64_t tables_version_ = 0;
+  std::uint64_t last_tables_version_ = 0;
+  std::array<bool, kMaxWindow> slot_calibrated_{};
+  std::array<std::uint64_t, kMaxWindow> slot_version_{};
+
+  DirectTracker tracker_;
+  Window window_;
+  PixelSelector selector_;
+  GradientPyramid frame_gp_;
+  std::vector<Candidate> candidates_;
+  std::array<SlotImmature, kMaxWindow> immature_;
+  std::vector<ReferencePoint> ref_points_;
+  int num_ref_points_ = 0;
+  std::vector<std::uint8_t> occupancy_;
+  int occ_cell_ = 8;
+  int occ_w_ = 0;
+  int occ_h_ = 0;
+
+  // Initialisation.
+  bool have_init_ref_ = false;
+  std::int64_t init_ref_frame_ = -1;
+  std::int64_t init_ref_t_ = 0;
+  std::vector<InitTrack> init_ref_tracks_;
+  std::size_t num_init_ref_tracks_ = 0;
+  std::vector<Eigen::Vector2d> init_x1_;
+  std::vector<Eigen::Vector2d> init_x2_;
+  std::vector<float> flow_scratch_;
+  TwoViewEstimator two_view_;
+  TwoViewEstimator two_view_e_;  // essential matrix only
+
+  // Tracking state.
+  int ref_slot_ = -1;             // the window slot tracked against (the newest keyframe)
+  SE3d T_last_ref_;               // last tracked frame relative to the reference keyframe
+  SE3d T_velocity_;               // last frame relative to the one before (constant velocity)
+  AffineBrightness last_affine_;  // relative to the reference keyframe
+  double first_rmse_ = -1.0;      // first tracked frame after the keyframe
+  double last_rmse_ = -1.0;       // last tracked frame
+  int lost_in_row_ = 0;
+  std::int32_t segment_ = 0;
+  std::array<SE3d, 16> guesses_;  // [0]: constant velocity
+
+  std::vector<FrameRecord> frames_;
+  std::size_t num_frames_ = 0;
+  std::vector<KeyframeRecord> keyframes_;
+  std::size_t num_keyframes_ = 0;
+  std::vector<MapPoint> map_;
+  std::size_t num_map_ = 0;
+};
+
+}  // namespace lumaslam::direct

@@ -1,0 +1,162 @@
+// The direct odometry end to end on simulated frames (src/slam/direct/odometry.h): it tracks a
+// `const` sequence after initialising from ORB tracks, to an ATE bound after Sim(3) alignment;
+// it never initialises on a camera at rest; it is deterministic; and after warm-up process()
+// allocates nothing (this binary links the allocation counter; sanitizer builds skip that).
+#include "slam/direct/odometry.h"
+
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "direct_fixture.h"
+#include "eval/alignment.h"
+#include "pipeline/alloc_counter.h"
+#include "slam/features/feature_tracker.h"
+
+namespace lumaslam::direct {
+namespace {
+
+struct OdoRun {
+  std::vector<FrameRecord> frames;
+  std::vector<SE3d> poses;  // camera to world, per record
+  OdometryCounters counters;
+  std::uint64_t allocs_after_warmup = 0;
+  double ate_rmse = -1.0;
+  double path = 0.0;
+};
+
+OdometryConfig testConfig(const testing::SimFrames& sim) {
+  OdometryConfig oc;
+  const double px = static_cast<double>(sim.width()) * sim.height() / (640.0 * 480.0);
+  oc.active_points = static_cast<int>(2000 * px);
+  oc.selector.target = static_cast<int>(2000 * px);
+  oc.init_min_points = oc.active_points / 10;
+  oc.max_frames = 1000;
+  oc.max_keyframes = 200;
+  oc.max_map_points = 50000;
+  return oc;
+}
+
+// Runs the odometry over the frames (`repeat_first`: the first frame over and over, a camera at
+// rest). Counts allocations from frame `warmup` on.
+OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int warmup = 1 << 30) {
+  OdoRun run;
+  features::FeatureTracker ft;
+  features::TrackerConfig tc;
+  tc.orb.max_features = 600;
+  tc.max_tracks = 600;
+  EXPECT_TRUE(ft.configure(sim.width(), sim.height(), tc));
+  Odometry od;
+  EXPECT_TRUE(od.configure(testConfig(sim), sim.camera(), sim.width(), sim.height()));
+  std::vector<features::TrackPoint> tp(1200);
+  std::uint64_t before = 0;
+  for (int i = 0; i < sim.frames(); ++i) {
+    const int src = repeat_first ? 0 : i;
+    if (i == warmup) {
+      before = alloc::threadCount();
+    }
+    auto tracks = ft.track(sim.raw(src).view());
+    std::size_t n = 0;
+    if (tracks) {
+      for (const features::Track& t : *tracks) {
+        if (n < tp.size()) {
+          tp[n++] = {t.track_id, t.x, t.y};
+        }
+      }
+    }
+    od.process(i, static_cast<std::int64_t>(i) * 33'333'333, sim.pyramid(src), {tp.data(), n});
+  }
+  if (warmup < sim.frames()) {
+    run.allocs_after_warmup = alloc::threadCount() - before;
+  }
+  od.finish();
+  run.counters = od.counters();
+  std::vector<Eigen::Vector3d> est;
+  std::vector<Eigen::Vector3d> gt;
+  for (const FrameRecord& r : od.frames()) {
+    run.frames.push_back(r);
+    run.poses.push_back(od.worldPose(r));
+    est.push_back(run.poses.back().translation());
+    gt.push_back(sim.info(static_cast<int>(r.frame)).T_world_cam.translation());
+  }
+  for (int i = 1; i < sim.frames(); ++i) {
+    run.path +=
+        (sim.info(i).T_world_cam.translation() - sim.info(i - 1).T_world_cam.translation()).norm();
+  }
+  if (est.size() >= 3) {
+    auto T = eval::alignUmeyama(est, gt, eval::AlignMode::Sim3);
+    if (T) {
+      double sq = 0.0;
+      for (std::size_t k = 0; k < est.size(); ++k) {
+        sq += ((*T) * est[k] - gt[k]).squaredNorm();
+      }
+      run.ate_rmse = std::sqrt(sq / static_cast<double>(est.size()));
+    }
+  }
+  return run;
+}
+
+TEST(Odometry, TracksConstAfterInitialisingWithinTheAteBound) {
+  testing::SimFrames sim("const", 1, 120, 320, /*clean=*/false);
+  ASSERT_TRUE(sim.ok());
+  const OdoRun r = runOdometry(sim);
+  ASSERT_GE(r.counters.initialized_at_frame, 0);
+  // Initialisation waits for parallax: frames, not seconds (measured: frame 21 here, frame 8 on
+  // the same preset through `lumaslam run`, whose ORB tracks differ).
+  EXPECT_LE(r.counters.initialized_at_frame, 30);
+  EXPECT_EQ(r.counters.lost, 0U);
+  EXPECT_EQ(r.counters.reinitializations, 0U);
+  // Every frame from the reference on is tracked (the reference and the init frame included).
+  EXPECT_EQ(r.frames.size(), 120U - r.counters.initializing);
+  EXPECT_GT(r.counters.keyframes, 8U);
+  const double rel = r.ate_rmse / r.path;
+  std::printf(
+      "const seed 1 320x240 120 frames: init at %lld, %zu tracked, %llu keyframes, ATE %.4f m = "
+      "%.3f %% of %.2f m\n",
+      static_cast<long long>(r.counters.initialized_at_frame), r.frames.size(),
+      static_cast<unsigned long long>(r.counters.keyframes), r.ate_rmse, 100.0 * rel, r.path);
+  // Measured 0.60 % (3.5 s, quarter resolution); the CLI integration test bounds the default
+  // path more tightly.
+  EXPECT_LT(rel, 0.01);
+}
+
+TEST(Odometry, NeverInitialisesOnACameraAtRest) {
+  testing::SimFrames sim("const", 2, 60, 320, /*clean=*/false);
+  ASSERT_TRUE(sim.ok());
+  const OdoRun r = runOdometry(sim, /*repeat_first=*/true);
+  EXPECT_EQ(r.counters.initialized_at_frame, -1);
+  EXPECT_EQ(r.counters.keyframes, 0U);
+  EXPECT_TRUE(r.frames.empty());
+  EXPECT_EQ(r.counters.initializing, 60U);
+}
+
+TEST(Odometry, IsDeterministic) {
+  testing::SimFrames sim("const", 3, 50, 320, /*clean=*/false);
+  ASSERT_TRUE(sim.ok());
+  const OdoRun a = runOdometry(sim);
+  const OdoRun b = runOdometry(sim);
+  ASSERT_EQ(a.poses.size(), b.poses.size());
+  ASSERT_GT(a.poses.size(), 30U);
+  for (std::size_t i = 0; i < a.poses.size(); ++i) {
+    EXPECT_EQ(a.poses[i].matrix(), b.poses[i].matrix()) << "record " << i;
+  }
+}
+
+TEST(Odometry, ProcessAllocatesNothingAfterWarmUp) {
+  if (!alloc::available()) {
+    GTEST_SKIP() << "allocation counter unavailable (sanitizer build)";
+  }
+  testing::SimFrames sim("const", 1, 90, 320, /*clean=*/false);
+  ASSERT_TRUE(sim.ok());
+  // Warm-up: initialisation (two-view geometry allocates its result) and the first keyframes.
+  const OdoRun r = runOdometry(sim, false, 40);
+  ASSERT_GE(r.counters.initialized_at_frame, 0);
+  ASSERT_LT(r.counters.initialized_at_frame, 40);
+  EXPECT_GT(r.counters.keyframes, 10U);  // keyframes, marginalisation and activation included
+  EXPECT_EQ(r.allocs_after_warmup, 0U);
+}
+
+}  // namespace
+}  // namespace lumaslam::direct
