@@ -565,6 +565,7 @@ int runCommand(const RunOptions& options) {
                  {"initialized_at_frame",
                   c.initialized_at_frame >= 0 ? json(c.initialized_at_frame) : json(nullptr)},
                  {"init_attempts", c.init_attempts},
+                 {"init_frames_tracked_afterwards", c.init_frames_tracked},
                  {"reinitializations", c.reinitializations},
                  {"activated_points", c.activated},
                  {"active_points", od.activePoints()},

@@ -72,6 +72,16 @@ Result<void> Odometry::configure(const OdometryConfig& config, const Pinhole& ca
     return r;
   }
   frame_gp_.allocate(width, height, config.levels);
+  init_images_.clear();
+  init_images_.reserve(static_cast<std::size_t>(config.init_buffer_frames));
+  for (int i = 0; i < config.init_buffer_frames; ++i) {
+    init_images_.emplace_back(width, height);
+  }
+  init_frames_.assign(static_cast<std::size_t>(config.init_buffer_frames), {-1, 0});
+  init_buffer_count_ = 0;
+  init_buffer_start_ = 0;
+  init_pyramid_.allocate(width, height, config.levels);
+  init_gp_.allocate(width, height, config.levels);
   const auto cand = static_cast<std::size_t>(config.selector.target) * 2;
   candidates_.assign(cand, Candidate{});
   for (auto& s : immature_) {
@@ -230,6 +240,8 @@ void Odometry::startReference(std::int64_t frame, std::int64_t t_ns, const Pyram
             init_ref_tracks_.begin() + static_cast<std::ptrdiff_t>(num_init_ref_tracks_),
             [](const InitTrack& a, const InitTrack& b) { return a.id < b.id; });
   have_init_ref_ = true;
+  init_buffer_count_ = 0;
+  init_buffer_start_ = 0;
   init_ref_frame_ = frame;
   init_ref_t_ = t_ns;
 }
@@ -265,6 +277,9 @@ FrameResult Odometry::initialize(std::int64_t frame, std::int64_t t_ns, const Py
     startReference(frame, t_ns, pyramid, tracks);
     return res;
   }
+  // Kept for tracking once the map exists (unless this frame becomes the second keyframe; then
+  // it is dropped again below).
+  bufferInitFrame(frame, t_ns, pyramid);
   const auto mid = static_cast<std::ptrdiff_t>(n / 2);
   std::nth_element(flow_scratch_.begin(), flow_scratch_.begin() + mid,
                    flow_scratch_.begin() + static_cast<std::ptrdiff_t>(n));
@@ -334,6 +349,8 @@ FrameResult Odometry::initialize(std::int64_t frame, std::int64_t t_ns, const Py
     }
   }
   const std::int32_t rec0 = im.record;
+  // This frame becomes the second keyframe: not one of the frames in between.
+  init_buffer_count_ = init_buffer_count_ > 0 ? init_buffer_count_ - 1 : 0;
   const int rec1 = addKeyframeRecord(frame, t_ns, T_21);
   const int slot1 = window_.addKeyframe(rec1, T_21, {});
   std::swap(window_.pyramid(slot1), frame_gp_);
@@ -365,12 +382,72 @@ FrameResult Odometry::initialize(std::int64_t frame, std::int64_t t_ns, const Py
   // The reference frame and this one are tracked (their waits are not).
   counters_.initializing -= std::min<std::uint64_t>(counters_.initializing, 2);
   recordFrame(init_ref_frame_, init_ref_t_, rec0, SE3d());
+  trackBufferedInitFrames(slot0, rec0, T_21_opt, age);
+  setTrackingReference();
   recordFrame(frame, t_ns, rec1, SE3d());
   res.state = state_;
   res.tracked = true;
   res.keyframe = true;
   res.T_cw = window_.keyframe(slot1).T_cw;
   return res;
+}
+
+void Odometry::bufferInitFrame(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid) {
+  if (init_images_.empty()) {
+    return;
+  }
+  // A ring: when more frames wait than it holds, the oldest are overwritten (and stay untracked).
+  const std::size_t cap = init_images_.size();
+  const std::size_t idx = (init_buffer_start_ + init_buffer_count_) % cap;
+  if (init_buffer_count_ == cap) {
+    init_buffer_start_ = (init_buffer_start_ + 1) % cap;
+  } else {
+    ++init_buffer_count_;
+  }
+  const ImageView<const float> src = pyramid.level(0);
+  ImageView<float> dst = init_images_[idx].view();
+  for (int y = 0; y < src.height(); ++y) {
+    std::copy_n(src.row(y), src.width(), dst.row(y));
+  }
+  init_frames_[idx] = {frame, t_ns};
+}
+
+void Odometry::trackBufferedInitFrames(int slot0, std::int32_t rec0, const SE3d& T_10,
+                                       std::int64_t age) {
+  if (init_buffer_count_ == 0) {
+    return;
+  }
+  // Against the first keyframe and its points, from the pose interpolated along the two-view
+  // motion (the frames lie between the two keyframes in time).
+  num_ref_points_ = window_.projectInto(slot0, ref_points_);
+  tracker_.setReference(window_.pyramid(slot0),
+                        {ref_points_.data(), static_cast<std::size_t>(num_ref_points_)});
+  const Eigen::Matrix<double, 6, 1> xi = T_10.log();
+  const std::size_t cap = init_images_.size();
+  for (std::size_t k = 0; k < init_buffer_count_; ++k) {
+    const std::size_t idx = (init_buffer_start_ + k) % cap;
+    const auto [frame, t_ns] = init_frames_[idx];
+    init_pyramid_.build(init_images_[idx].view());
+    init_gp_.build(init_pyramid_);
+    const double f = static_cast<double>(frame - init_ref_frame_) /
+                     static_cast<double>(std::max<std::int64_t>(1, age));
+    const SE3d guess = SE3d::exp(f * xi);
+    AffinePrior prior;
+    if (brightnessFixed(slot0)) {
+      prior.weight_a = config_.affine_prior_a;
+      prior.weight_b = config_.affine_prior_b;
+    }
+    const TrackResult tr = tracker_.track(init_gp_, {&guess, 1}, {}, prior);
+    if (tr.ok) {
+      recordFrame(frame, t_ns, rec0, tr.T_target_ref);
+      if (counters_.initializing > 0) {
+        --counters_.initializing;
+      }
+      ++counters_.init_frames_tracked;
+    }
+  }
+  init_buffer_count_ = 0;
+  init_buffer_start_ = 0;
 }
 
 void Odometry::setTrackingReference() {

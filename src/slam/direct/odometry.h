@@ -79,6 +79,9 @@ struct OdometryConfig {
   int init_min_tracks = 60;
   int init_min_points = 200;  // traced points needed to start
   int init_max_frames = 90;   // the reference is renewed after this many frames
+  // Frames waiting for parallax kept (level-0 image each) and tracked once the map exists, so
+  // that the trajectory starts at the reference; beyond it the oldest stay untracked.
+  int init_buffer_frames = 30;
   int max_lost_frames = 10;
   // The other motion guesses are tried when the constant-velocity one is lost or its RMSE is
   // above this factor times the last frame's.
@@ -122,6 +125,7 @@ struct OdometryCounters {
   std::uint64_t map_points_dropped = 0;  // beyond max_map_points
   std::int64_t initialized_at_frame = -1;
   std::uint64_t init_attempts = 0;
+  std::uint64_t init_frames_tracked = 0;  // waiting frames tracked after initialisation
   std::uint64_t activated = 0;
   std::uint64_t optimizations = 0;
   double last_rmse = 0.0;
@@ -205,6 +209,8 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   void marginalizeOne();
   void marginalizeSlot(int slot);
   void setTrackingReference();
+  void bufferInitFrame(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid);
+  void trackBufferedInitFrames(int slot0, std::int32_t rec0, const SE3d& T_10, std::int64_t age);
   int addKeyframeRecord(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw);
   void recordFrame(std::int64_t frame, std::int64_t t_ns, std::int32_t kf, const SE3d& T_f_kf);
   void resetMap();
@@ -246,6 +252,12 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   std::vector<Eigen::Vector2d> init_x1_;
   std::vector<Eigen::Vector2d> init_x2_;
   std::vector<float> flow_scratch_;
+  std::vector<ImageF32> init_images_;  // ring of waiting frames' level 0
+  std::vector<std::pair<std::int64_t, std::int64_t>> init_frames_;  // (frame, t_ns) per entry
+  std::size_t init_buffer_start_ = 0;
+  std::size_t init_buffer_count_ = 0;
+  PyramidF32 init_pyramid_;
+  GradientPyramid init_gp_;
   TwoViewEstimator two_view_;
   TwoViewEstimator two_view_e_;  // essential matrix only
 
