@@ -1,5 +1,6 @@
 #include "app/run_command.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -538,6 +539,8 @@ int runCommand(const RunOptions& options) {
     for (const direct::FrameRecord& r : od.frames()) {
       traj.push_back(stamped(r.t_ns, od.worldPose(r)));
     }
+    std::sort(traj.begin(), traj.end(),
+              [](const io::StampedPose& a, const io::StampedPose& b) { return a.t_ns < b.t_ns; });
     io::Trajectory kfs;
     for (const direct::KeyframeRecord& k : od.keyframes()) {
       kfs.push_back(stamped(k.t_ns, k.T_cw.inverse()));

@@ -11,6 +11,8 @@ namespace lumaslam::direct {
 
 namespace {
 constexpr std::size_t kMaxGuesses = 16;
+// Keyframes in the window before the frames that waited for parallax are tracked.
+constexpr int kInitFlushKeyframes = 4;
 
 std::int64_t nowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -145,6 +147,7 @@ void Odometry::updateWindowPrior() {
 
 void Odometry::resetMap() {
   window_.reset();
+  init_pending_ = {};
   for (auto& s : immature_) {
     s.count = 0;
     s.record = -1;
@@ -240,6 +243,7 @@ void Odometry::startReference(std::int64_t frame, std::int64_t t_ns, const Pyram
             init_ref_tracks_.begin() + static_cast<std::ptrdiff_t>(num_init_ref_tracks_),
             [](const InitTrack& a, const InitTrack& b) { return a.id < b.id; });
   have_init_ref_ = true;
+  init_pending_ = {};
   init_buffer_count_ = 0;
   init_buffer_start_ = 0;
   init_ref_frame_ = frame;
@@ -382,8 +386,10 @@ FrameResult Odometry::initialize(std::int64_t frame, std::int64_t t_ns, const Py
   // The reference frame and this one are tracked (their waits are not).
   counters_.initializing -= std::min<std::uint64_t>(counters_.initializing, 2);
   recordFrame(init_ref_frame_, init_ref_t_, rec0, SE3d());
-  trackBufferedInitFrames(slot0, rec0, T_21_opt, age);
-  setTrackingReference();
+  // The waiting frames are tracked once a few more keyframes have refined the first one's
+  // depths (from the two-view baseline alone they are a few % off; measured: ATE 0.27 % instead
+  // of 0.06 % on autoexp when tracked right away).
+  init_pending_ = {slot0, rec0, slot1, age};
   recordFrame(frame, t_ns, rec1, SE3d());
   res.state = state_;
   res.tracked = true;
@@ -412,17 +418,24 @@ void Odometry::bufferInitFrame(std::int64_t frame, std::int64_t t_ns, const Pyra
   init_frames_[idx] = {frame, t_ns};
 }
 
-void Odometry::trackBufferedInitFrames(int slot0, std::int32_t rec0, const SE3d& T_10,
-                                       std::int64_t age) {
-  if (init_buffer_count_ == 0) {
+void Odometry::trackBufferedInitFrames() {
+  if (init_buffer_count_ == 0 || init_pending_.slot0 < 0) {
     return;
   }
+  const int slot0 = init_pending_.slot0;
+  const std::int32_t rec0 = init_pending_.rec0;
+  const std::int64_t age = init_pending_.age;
+  const SE3d T_10 =
+      window_.keyframe(init_pending_.slot1).T_cw * window_.keyframe(slot0).T_cw.inverse();
+  init_pending_ = {};
   // Against the first keyframe and its points, from the pose interpolated along the two-view
   // motion (the frames lie between the two keyframes in time).
   num_ref_points_ = window_.projectInto(slot0, ref_points_);
   tracker_.setReference(window_.pyramid(slot0),
                         {ref_points_.data(), static_cast<std::size_t>(num_ref_points_)});
   const Eigen::Matrix<double, 6, 1> xi = T_10.log();
+  SE3d T_prev;  // the reference frame itself
+  SE3d velocity = SE3d::exp(xi / static_cast<double>(std::max<std::int64_t>(1, age)));
   const std::size_t cap = init_images_.size();
   for (std::size_t k = 0; k < init_buffer_count_; ++k) {
     const std::size_t idx = (init_buffer_start_ + k) % cap;
@@ -431,14 +444,18 @@ void Odometry::trackBufferedInitFrames(int slot0, std::int32_t rec0, const SE3d&
     init_gp_.build(init_pyramid_);
     const double f = static_cast<double>(frame - init_ref_frame_) /
                      static_cast<double>(std::max<std::int64_t>(1, age));
-    const SE3d guess = SE3d::exp(f * xi);
+    // Two guesses: the previous waiting frame's pose moved on by its velocity, and the pose
+    // interpolated along the motion between the two keyframes.
+    const std::array<SE3d, 2> guess = {velocity * T_prev, SE3d::exp(f * xi)};
     AffinePrior prior;
     if (brightnessFixed(slot0)) {
       prior.weight_a = config_.affine_prior_a;
       prior.weight_b = config_.affine_prior_b;
     }
-    const TrackResult tr = tracker_.track(init_gp_, {&guess, 1}, {}, prior);
+    const TrackResult tr = tracker_.track(init_gp_, guess, {}, prior);
     if (tr.ok) {
+      velocity = tr.T_target_ref * T_prev.inverse();
+      T_prev = tr.T_target_ref;
       recordFrame(frame, t_ns, rec0, tr.T_target_ref);
       if (counters_.initializing > 0) {
         --counters_.initializing;
@@ -715,6 +732,9 @@ void Odometry::activatePoints(int new_slot) {
 void Odometry::makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw,
                             const AffineBrightness& affine, const PyramidF32& pyramid) {
   const std::int64_t k0 = nowNs();
+  if (init_pending_.slot0 >= 0 && (window_.keyframes() >= kInitFlushKeyframes || window_.full())) {
+    trackBufferedInitFrames();
+  }
   if (window_.full()) {
     marginalizeOne();
   }
@@ -754,6 +774,7 @@ void Odometry::makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T
 }
 
 void Odometry::finish() {
+  trackBufferedInitFrames();  // a run that ended before the window filled
   for (int s : window_.order()) {
     const WindowKeyframeState& kf = window_.keyframe(s);
     if (kf.id >= 0) {

@@ -166,6 +166,8 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   [[nodiscard]] OdometryState state() const { return state_; }
   [[nodiscard]] const OdometryCounters& counters() const { return counters_; }
   [[nodiscard]] const OdometryTiming& timing() const { return timing_; }
+  // In the order recorded: the frames that waited for parallax come after the first keyframes
+  // (sort by time for a trajectory).
   [[nodiscard]] std::span<const FrameRecord> frames() const {
     return {frames_.data(), num_frames_};
   }
@@ -210,7 +212,7 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   void marginalizeSlot(int slot);
   void setTrackingReference();
   void bufferInitFrame(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid);
-  void trackBufferedInitFrames(int slot0, std::int32_t rec0, const SE3d& T_10, std::int64_t age);
+  void trackBufferedInitFrames();
   int addKeyframeRecord(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw);
   void recordFrame(std::int64_t frame, std::int64_t t_ns, std::int32_t kf, const SE3d& T_f_kf);
   void resetMap();
@@ -256,6 +258,12 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   std::vector<std::pair<std::int64_t, std::int64_t>> init_frames_;  // (frame, t_ns) per entry
   std::size_t init_buffer_start_ = 0;
   std::size_t init_buffer_count_ = 0;
+  struct InitPending {
+    int slot0 = -1;  // the first two keyframes' slots, -1: nothing pending
+    std::int32_t rec0 = -1;
+    int slot1 = -1;
+    std::int64_t age = 0;  // frames between them
+  } init_pending_;
   PyramidF32 init_pyramid_;
   GradientPyramid init_gp_;
   TwoViewEstimator two_view_;
