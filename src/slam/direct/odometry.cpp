@@ -656,6 +656,14 @@ void Odometry::marginalizeOne() {
   marginalizeSlot(chosen);
 }
 
+bool Odometry::readyToActivate(const ImmaturePoint& p) const {
+  const TraceStatus st = p.lastStatus();
+  const float mid = p.idepth();
+  return p.bounded() && (st == TraceStatus::Good || st == TraceStatus::Skipped) &&
+         p.quality() >= config_.min_quality && mid > 0.0F &&
+         (p.idepthMax() - p.idepthMin()) <= config_.max_relative_interval * mid;
+}
+
 void Odometry::activatePoints(int new_slot) {
   std::fill(occupancy_.begin(), occupancy_.end(), 0);
   const int n_proj = window_.projectInto(new_slot, ref_points_);
@@ -667,24 +675,26 @@ void Odometry::activatePoints(int new_slot) {
   }
   const WindowKeyframeState& nk = window_.keyframe(new_slot);
   if (spdlog::should_log(spdlog::level::debug)) {
-    std::array<int, 8> h{};
+    int alive = 0;
+    int bounded = 0;
+    int ready = 0;
+    std::array<int, 5> status{};  // per TraceStatus
     for (int s : window_.order()) {
       const SlotImmature& im = immature_[static_cast<std::size_t>(s)];
       for (std::size_t i = 0; i < im.count; ++i) {
-        if (im.alive[i] == 0U)
+        if (im.alive[i] == 0U) {
           continue;
+        }
         const ImmaturePoint& p = im.points[i];
-        ++h[0];
-        h[1] += p.bounded() ? 1 : 0;
-        h[2 + static_cast<int>(p.lastStatus())] += 1;
-        h[7] += p.quality() >= config_.min_quality ? 1 : 0;
-        h[4] += (p.idepthMax() - p.idepthMin()) <= config_.max_relative_interval * p.idepth() ? 1000
-                                                                                              : 0;
+        ++alive;
+        bounded += p.bounded() ? 1 : 0;
+        ++status[static_cast<std::size_t>(p.lastStatus())];
+        ready += readyToActivate(p) ? 1 : 0;
       }
     }
     spdlog::debug(
-        "immature: alive {} bounded {} good {} skipped {} oob {} outlier {} badcond {} pass {}",
-        h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7]);
+        "immature: alive {} bounded {} good {} skipped {} oob {} outlier {} badcond {} ready {}",
+        alive, bounded, status[0], status[1], status[2], status[3], status[4], ready);
   }
   for (int s : window_.order()) {
     if (s == new_slot || window_.points() >= config_.active_points) {
@@ -697,15 +707,10 @@ void Odometry::activatePoints(int new_slot) {
         continue;
       }
       const ImmaturePoint& p = im.points[i];
-      const TraceStatus st = p.lastStatus();
-      if (!p.bounded() || !(st == TraceStatus::Good || st == TraceStatus::Skipped) ||
-          p.quality() < config_.min_quality) {
+      if (!readyToActivate(p)) {
         continue;
       }
       const float mid = p.idepth();
-      if (!(mid > 0.0F) || (p.idepthMax() - p.idepthMin()) > config_.max_relative_interval * mid) {
-        continue;
-      }
       const Eigen::Vector3d X = T_nh * (camera_.unproject(p.u(), p.v()) / static_cast<double>(mid));
       if (X.z() <= 1e-6) {
         continue;

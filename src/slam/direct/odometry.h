@@ -208,6 +208,8 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   void makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw,
                     const AffineBrightness& affine, const PyramidF32& pyramid);
   void activatePoints(int new_slot);
+  // The activation test: a bounded, unambiguous, tight inverse-depth interval.
+  [[nodiscard]] bool readyToActivate(const ImmaturePoint& p) const;
   void marginalizeOne();
   void marginalizeSlot(int slot);
   void setTrackingReference();

@@ -441,12 +441,7 @@ double Window::priorEnergy() const {
   if (!prior_active_) {
     return 0.0;
   }
-  Eigen::Matrix<double, kWindowDims, 1> d = Eigen::Matrix<double, kWindowDims, 1>::Zero();
-  for (int s = 0; s < kMaxWindow; ++s) {
-    if (frames_[static_cast<std::size_t>(s)].used) {
-      d.segment<kFrameDims>(offset(s)) = frameDelta(s);
-    }
-  }
+  const Eigen::Matrix<double, kWindowDims, 1> d = stackedDelta();
   return d.dot(prior_hessian_ * d) + 2.0 * prior_b_.dot(d);
 }
 
@@ -482,27 +477,10 @@ OptimizeStats Window::optimize(int iterations) {
     A_ = H_;
     Eigen::Matrix<double, kWindowDims, 1> g = b_;
     for (std::size_t i = 0; i < num_points_; ++i) {
-      const double hpp = hpp_[i] * (1.0 + lambda) + kHppFloor;
-      const auto& hf = hfp_[i];
-      const double inv = 1.0 / hpp;
-      unsigned mask = touched_[i];
-      for (unsigned m1 = mask; m1 != 0U; m1 &= m1 - 1U) {
-        const int s1 = std::countr_zero(m1);
-        g.segment<8>(offset(s1)) -= hf.segment<8>(offset(s1)) * (bp_[i] * inv);
-        for (unsigned m2 = mask; m2 != 0U; m2 &= m2 - 1U) {
-          const int s2 = std::countr_zero(m2);
-          A_.block<8, 8>(offset(s1), offset(s2)).noalias() -=
-              hf.segment<8>(offset(s1)) * (hf.segment<8>(offset(s2)).transpose() * inv);
-        }
-      }
+      eliminatePoint(i, hpp_[i] * (1.0 + lambda) + kHppFloor, A_, g);
     }
     if (prior_active_) {
-      Eigen::Matrix<double, kWindowDims, 1> d = Eigen::Matrix<double, kWindowDims, 1>::Zero();
-      for (int s = 0; s < kMaxWindow; ++s) {
-        if (frames_[static_cast<std::size_t>(s)].used) {
-          d.segment<kFrameDims>(offset(s)) = frameDelta(s);
-        }
-      }
+      const Eigen::Matrix<double, kWindowDims, 1> d = stackedDelta();
       A_ += prior_hessian_;
       g += prior_b_ + prior_hessian_ * d;
     }
@@ -590,6 +568,34 @@ OptimizeStats Window::optimize(int iterations) {
   st.energy_after = fin.energy;
   st.residuals = fin.residuals;
   return st;
+}
+
+void Window::eliminatePoint(std::size_t i, double hpp,
+                            Eigen::Matrix<double, kWindowDims, kWindowDims>& H,
+                            Eigen::Matrix<double, kWindowDims, 1>& b) const {
+  // Only the blocks of the keyframes the point touches are non-zero in its coupling.
+  const double inv = 1.0 / hpp;
+  const auto& hf = hfp_[i];
+  const unsigned mask = touched_[i];
+  for (unsigned m1 = mask; m1 != 0U; m1 &= m1 - 1U) {
+    const int s1 = std::countr_zero(m1);
+    b.segment<8>(offset(s1)) -= hf.segment<8>(offset(s1)) * (bp_[i] * inv);
+    for (unsigned m2 = mask; m2 != 0U; m2 &= m2 - 1U) {
+      const int s2 = std::countr_zero(m2);
+      H.block<8, 8>(offset(s1), offset(s2)).noalias() -=
+          hf.segment<8>(offset(s1)) * (hf.segment<8>(offset(s2)).transpose() * inv);
+    }
+  }
+}
+
+Eigen::Matrix<double, kWindowDims, 1> Window::stackedDelta() const {
+  Eigen::Matrix<double, kWindowDims, 1> d = Eigen::Matrix<double, kWindowDims, 1>::Zero();
+  for (int s = 0; s < kMaxWindow; ++s) {
+    if (frames_[static_cast<std::size_t>(s)].used) {
+      d.segment<kFrameDims>(offset(s)) = frameDelta(s);
+    }
+  }
+  return d;
 }
 
 void Window::backupSystem() {
@@ -680,33 +686,17 @@ int Window::marginalize(int slot, std::span<MapPoint> map) {
     if (points_[i].host != slot || hpp_[i] <= kHppFloor) {
       continue;
     }
-    const double inv = 1.0 / hpp_[i];
-    const auto& hf = hfp_[i];
-    const unsigned mask = touched_[i];
-    for (unsigned m1 = mask; m1 != 0U; m1 &= m1 - 1U) {
-      const int s1 = std::countr_zero(m1);
-      b_.segment<8>(offset(s1)) -= hf.segment<8>(offset(s1)) * (bp_[i] * inv);
-      for (unsigned m2 = mask; m2 != 0U; m2 &= m2 - 1U) {
-        const int s2 = std::countr_zero(m2);
-        H_.block<8, 8>(offset(s1), offset(s2)).noalias() -=
-            hf.segment<8>(offset(s1)) * (hf.segment<8>(offset(s2)).transpose() * inv);
-      }
-    }
+    eliminatePoint(i, hpp_[i], H_, b_);
   }
   // 2. Re-expressed at the prior's linearisation points (set now for keyframes new to it).
-  Eigen::Matrix<double, kWindowDims, 1> d = Eigen::Matrix<double, kWindowDims, 1>::Zero();
   for (int s = 0; s < kMaxWindow; ++s) {
     const auto ss = static_cast<std::size_t>(s);
-    if (!frames_[ss].used) {
-      continue;
-    }
-    if (!prior_has_x0_[ss]) {
+    if (frames_[ss].used && !prior_has_x0_[ss]) {
       prior_x0_[ss] = frames_[ss];
       prior_has_x0_[ss] = true;
     }
-    d.segment<kFrameDims>(offset(s)) = frameDelta(s);
   }
-  b_ -= H_ * d;
+  b_ -= H_ * stackedDelta();
   // 3. Plus the prior so far; 4. eliminate the keyframe (a fixed keyframe is conditioned on).
   H_ += prior_hessian_;
   b_ += prior_b_;

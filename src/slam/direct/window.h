@@ -196,6 +196,11 @@ class Window {  // NOLINT(clang-analyzer-optin.performance.Padding)
   void addPriorToSystem();
   Eigen::Matrix<double, kFrameDims, 1> frameDelta(int slot) const;  // x (-) x0 of the prior
   void removeDeadPoints(OptimizeStats& stats);
+  // Subtracts point i's Schur term (with its H_pp taken as `hpp`) from H and b.
+  void eliminatePoint(std::size_t i, double hpp, Eigen::Matrix<double, kWindowDims, kWindowDims>& H,
+                      Eigen::Matrix<double, kWindowDims, 1>& b) const;
+  // frameDelta() of every keyframe, stacked by slot.
+  [[nodiscard]] Eigen::Matrix<double, kWindowDims, 1> stackedDelta() const;
   void backupSystem();  // H_, b_ and the per-point Schur terms
   void restoreSystem();
   [[nodiscard]] bool isFixed(int slot) const { return slot == fixed_slot_; }
