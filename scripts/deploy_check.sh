@@ -189,13 +189,14 @@ os.execvp(sys.argv[1], sys.argv[1:])'
   # Real time as the units grant it: LimitRTPRIO=49 + LimitMEMLOCK=infinity (the shipped units),
   # and the capability drop-in (realtime-capabilities.conf.example). Every thread must get
   # SCHED_FIFO and mlockall must succeed.
+  # The pipeline's threads: source, photometric, tracking (ORB front end) and tracking (odometry).
   rt_check() { # rt_check NAME STATS
-    local n; n=$(grep -c '"fell_back": false' "$2" || true)
-    if [[ $n -ne 3 ]] || ! grep -q '"locked": true' "$2"; then
-      grep -E '"reason"|"locked"' "$2" >&2
-      die "$1: not every thread got SCHED_FIFO + mlockall ($2)"
+    local n all; n=$(grep -c '"fell_back": false' "$2" || true); all=$(grep -c '"fell_back"' "$2" || true)
+    if [[ $n -ne $all || $n -lt 4 ]] || ! grep -q '"locked": true' "$2"; then
+      grep -E '"name"|"reason"|"locked"' "$2" >&2
+      die "$1: not every thread got SCHED_FIFO + mlockall ($n of $all, 4 expected; $2)"
     fi
-    ok "$1: 3 threads SCHED_FIFO as configured, memory locked"
+    ok "$1: $n threads SCHED_FIFO as configured, memory locked"
   }
   state_dir rt
   if prlimit --rtprio=49 --memlock=unlimited true 2>/dev/null; then
@@ -245,7 +246,7 @@ exec >/root/lumaslam-systemd-test.log 2>&1
 . /root/lumaslam-systemd-test.env
 t() { d=$1; shift; if "$@"; then echo "PASS: $d"; else echo "FAIL: $d"; fi; }
 p() { systemctl show -p "$2" --value "$1"; }
-rt_ok() { [ "$(grep -c '"fell_back": false' "$1")" -eq 3 ] && grep -q '"locked": true' "$1"; }
+rt_ok() { n=$(grep -c '"fell_back": false' "$1"); [ "$n" -ge 4 ] && [ "$n" -eq "$(grep -c '"fell_back"' "$1")" ] && grep -q '"locked": true' "$1"; }
 
 lumaslam sim --preset autoexp --frames 600 --width 320 --height 240 --response builtin --out /srv/seq -q
 printf 'source: dataset:/srv/seq\nplayer:\n  realtime: true\n' >/etc/lumaslam/seq.yaml

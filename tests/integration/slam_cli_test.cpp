@@ -105,9 +105,13 @@ TEST_F(SlamCli, SynchronousReplayIsDeterministic) {
   EXPECT_EQ(readText(dir_ / "a" / "map.ply"), readText(dir_ / "b" / "map.ply"));
 }
 
+// The accuracy comparisons run three 300-frame sequences: minutes under ASan, so the sanitizer
+// preset leaves out this suite (its filter excludes "Accuracy."); the dev and release runs keep it.
+class SlamCliAccuracy : public SlamCli {};
+
 // Auto-exposure: the true calibration tracks it; raw frames (affine brightness only) track it
 // worse; the inline calibration keeps tracking.
-TEST_F(SlamCli, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrames) {
+TEST_F(SlamCliAccuracy, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrames) {
   const fs::path seq = sim("autoexp", 1, 300);
   const json file = slam(seq, "file", dir_ / "file");
   const json online = slam(seq, "online", dir_ / "online");

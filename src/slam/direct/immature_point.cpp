@@ -136,11 +136,12 @@ TraceStatus ImmaturePoint::trace(const GradientPyramid& target, const Pinhole& c
     return e;
   };
   const double span = s1 - s0;
-  const int steps = std::min(kMaxSteps, static_cast<int>(span) + 1);
+  const int steps = std::clamp(static_cast<int>(span) + 1, 1, kMaxSteps);
   const double step = steps > 1 ? span / (steps - 1) : 0.0;
   std::array<float, kMaxSteps> energies;  // NOLINT(cppcoreguidelines-pro-type-member-init)
+  energies[0] = energy_at(s0);
   int best = 0;
-  for (int k = 0; k < steps; ++k) {
+  for (int k = 1; k < steps; ++k) {
     energies[static_cast<std::size_t>(k)] = energy_at(s0 + k * step);
     if (energies[static_cast<std::size_t>(k)] < energies[static_cast<std::size_t>(best)]) {
       best = k;
