@@ -306,6 +306,9 @@ int runCommand(const RunOptions& options) {
   }
   pc->normalize_exposure = cfg->calibration.normalize_exposure;
   const bool online = photometric_mode == "online";
+  // The inline calibration changes the tables while the SLAM keeps keyframes corrected with
+  // older ones: it re-corrects them with the tables the photometric stage keeps for it.
+  pc->keep_history = online && cfg->slam.enabled;
   const std::string calib_dir = (std::filesystem::path(options.out_dir) / "photometric").string();
 
   // Everything the frame path uses is allocated here, before the first frame.
@@ -411,6 +414,7 @@ int runCommand(const RunOptions& options) {
     oc.width = ds.width();
     oc.height = ds.height();
     oc.trusted_calibration = photometric_mode == "file" && cfg->calibration.normalize_exposure;
+    oc.photometric = online ? &photometric : nullptr;
     if (auto r = odometry.configure(oc, &frontend); !r) {
       return fail(r.error());
     }
@@ -570,6 +574,8 @@ int runCommand(const RunOptions& options) {
                  {"init_attempts", c.init_attempts},
                  {"init_frames_tracked_afterwards", c.init_frames_tracked},
                  {"reinitializations", c.reinitializations},
+                 {"recorrections", c.recorrections},
+                 {"table_swaps_deferred", photometric.deferredSwaps()},
                  {"activated_points", c.activated},
                  {"active_points", od.activePoints()},
                  {"window_optimizations", c.optimizations},

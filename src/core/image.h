@@ -132,4 +132,13 @@ using ImageU8 = Image<std::uint8_t>;
 using ImageU16 = Image<std::uint16_t>;
 using ImageF32 = Image<float>;
 
+// Copies src into dst row by row (same size; either may have a stride).
+template <typename T>
+void copyPixels(ImageView<const T> src, ImageView<T> dst) {
+  assert(src.width() == dst.width() && src.height() == dst.height());
+  for (int y = 0; y < src.height(); ++y) {
+    std::memcpy(dst.row(y), src.row(y), static_cast<std::size_t>(src.width()) * sizeof(T));
+  }
+}
+
 }  // namespace lumaslam

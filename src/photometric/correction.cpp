@@ -29,6 +29,16 @@ void bakeIdentity(CorrectionTables& out) {
   out.flags = CorrectionIdentity;
 }
 
+void copyTables(const CorrectionTables& src, CorrectionTables& dst) {
+  dst.lut = src.lut;
+  dst.has_vignette = src.has_vignette;
+  dst.version = src.version;
+  dst.flags = src.flags;
+  if (src.has_vignette) {
+    copyPixels(src.inverse_vignette.view(), dst.inverse_vignette.view());
+  }
+}
+
 Result<std::size_t> bake(const Response& response, const VignetteModel* vignette, int width,
                          int height, CorrectionTables& out) {
   if (vignette != nullptr &&

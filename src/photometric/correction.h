@@ -64,6 +64,8 @@ Result<std::size_t> bake(const Response& response, const VignetteModel* vignette
 // strictly increasing, normalised here; v: V(x) (max 1), or empty for none.
 Result<std::size_t> bakeTables(const std::array<float, 256>& g, const ImageView<const float>& v,
                                CorrectionTables& out);
+// dst = src without allocating: dst's map reserved at src's size (when src has a vignette).
+void copyTables(const CorrectionTables& src, CorrectionTables& dst);
 // The map entry for 1 / V (clamped to the 16-bit range).
 std::uint16_t inverseVignetteEntry(double v);
 

@@ -61,6 +61,7 @@ struct FrameMeta {
   // and CorrectionFlag bits (identity, estimate, validated, from file).
   std::uint64_t correction_version = 0;
   std::uint32_t correction_flags = 0;
+  float correction_scale = 1.0F;  // exposure scale the correction applied (e_ref / e)
 
   [[nodiscard]] bool has(FrameFlag f) const { return (flags & f) != 0U; }
 };

@@ -12,13 +12,23 @@ Result<void> OdometryStage::configure(const OdometryStageConfig& config,
   }
   config_ = config;
   frontend_ = frontend;
+  version_ = 0;
   return odometry_.configure(config.odometry, config.camera, config.width, config.height);
 }
 
 StageResult OdometryStage::process(FrameSlot& slot) {
   const bool calibrated = config_.trusted_calibration ||
                           (slot.meta.correction_flags & photometric::CorrectionValidated) != 0U;
-  odometry_.setFrameCorrection(calibrated, slot.meta.correction_version);
+  const std::uint64_t version = slot.meta.correction_version;
+  if (version != version_ && config_.photometric != nullptr) {
+    if (const photometric::CorrectionTables* t = config_.photometric->tablesFor(version)) {
+      odometry_.recorrect(*t, calibrated);
+    }
+    config_.photometric->releaseTablesUpTo(version);
+  }
+  version_ = version;
+  odometry_.setFrameCorrection(calibrated, version);
+  odometry_.setRawFrame(slot.raw.view(), slot.meta.correction_scale);
   const std::span<const features::TrackPoint> tracks =
       slot.tracks_valid ? std::span<const features::TrackPoint>(slot.tracks.data(), slot.num_tracks)
                         : std::span<const features::TrackPoint>{};

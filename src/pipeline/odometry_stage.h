@@ -9,6 +9,11 @@
 // identity tables or a not yet validated estimate leave (a, b) free. The mode is taken per frame
 // from the slot's correction flags.
 //
+// New tables (the inline calibration published an estimate or its validated result): with the
+// photometric stage's table history (PhotometricConfig::keep_history), the first frame with the
+// new version has the odometry re-correct its keyframes from their raw images with the same
+// tables (direct::Odometry::recorrect) before it is tracked, then releases the older versions.
+//
 // Thread-safety: thread-bound (the tracking thread); read the results after the Runner joined.
 
 #include <atomic>
@@ -16,6 +21,7 @@
 
 #include "core/error.h"
 #include "pipeline/frontend_stage.h"
+#include "pipeline/photometric_stage.h"
 #include "pipeline/stage.h"
 #include "slam/direct/odometry.h"
 
@@ -29,6 +35,9 @@ struct OdometryStageConfig {
   // The frames are normalised by exposure and corrected with a trusted calibration (file mode):
   // brightness prior on. false: decided per frame from the correction flags.
   bool trusted_calibration = false;
+  // The stage that corrected the frames, configured with keep_history: the window is
+  // re-corrected when the tables change. nullptr: it is not (tables that never change).
+  PhotometricStage* photometric = nullptr;
 };
 
 class OdometryStage final : public Stage {
@@ -52,6 +61,7 @@ class OdometryStage final : public Stage {
   const FrontEndStage* frontend_ = nullptr;
   direct::Odometry odometry_;
   std::atomic<bool> tracks_wanted_{true};
+  std::uint64_t version_ = 0;  // tables of the last frame
 };
 
 }  // namespace lumaslam::pipeline

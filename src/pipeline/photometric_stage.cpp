@@ -52,15 +52,56 @@ Result<void> PhotometricStage::configure(PhotometricConfig config) {
   t.version = 1;
   tables_.publish();
   tables_.acquire();
+  keep_history_ = config.keep_history;
+  history_next_ = 0;
+  released_.store(0, std::memory_order_relaxed);
+  for (std::size_t i = 0; i < kTableHistory; ++i) {
+    history_version_[i].store(0, std::memory_order_relaxed);
+    if (keep_history_) {
+      history_[i].reserve(width_, height_);
+    }
+  }
+  if (keep_history_) {
+    keep(tables_.front());
+  }
   return ok();
+}
+
+void PhotometricStage::keep(const photometric::CorrectionTables& t) {
+  photometric::CorrectionTables& h = history_[history_next_];
+  history_version_[history_next_].store(0, std::memory_order_relaxed);
+  photometric::copyTables(t, h);
+  history_version_[history_next_].store(t.version, std::memory_order_release);
+  history_next_ = (history_next_ + 1) % kTableHistory;
+}
+
+const photometric::CorrectionTables* PhotometricStage::tablesFor(std::uint64_t version) const {
+  if (!keep_history_ || version == 0) {
+    return nullptr;
+  }
+  for (std::size_t i = 0; i < kTableHistory; ++i) {
+    if (history_version_[i].load(std::memory_order_acquire) == version) {
+      return &history_[i];
+    }
+  }
+  return nullptr;
 }
 
 StageResult PhotometricStage::process(FrameSlot& slot) {
   if (slot.raw.width() != width_ || slot.raw.height() != height_ || slot.pyramid.levels() == 0) {
     return StageResult::Error;
   }
-  if (tables_.acquire()) {
+  if (!keep_history_) {
+    if (tables_.acquire()) {
+      ++swaps_;
+    }
+  } else if (history_version_[history_next_].load(std::memory_order_relaxed) >
+             released_.load(std::memory_order_acquire)) {
+    // The entry the next tables would take is still the consumer's: switch a frame later.
+    deferred_swaps_ += tables_.pending() ? 1 : 0;
+  } else if (tables_.acquire()) {
     ++swaps_;
+    keep(tables_.front());
   }
   const photometric::CorrectionTables& t = tables_.front();
   float scale = 1.0F;
@@ -77,6 +118,7 @@ StageResult PhotometricStage::process(FrameSlot& slot) {
   }
   photometric::rectify(slot.raw.view(), t, scale, slot.image());
   slot.meta.correction_version = t.version;
+  slot.meta.correction_scale = scale;
   slot.meta.correction_flags = t.flags;
   return StageResult::Forward;
 }

@@ -12,10 +12,22 @@
 // writes corrections().back() and publish()es; process() takes the newest published tables once
 // per frame, before the first pixel, and stamps their version into the frame's metadata.
 //
+// The history: a later stage (the odometry) that keeps keyframes corrected with older tables
+// re-corrects them from their raw images when a frame arrives with new ones, so it needs the
+// tables of that frame's version. With keep_history, process() copies the tables it switches to
+// into one of kTableHistory entries before it corrects the first frame with them (the ring to
+// the next stage carries that write with the frame); the consumer looks them up by version
+// (tablesFor) and says when it is done with a version (releaseTablesUpTo). An entry is reused
+// only for versions the consumer has released: when it lags by kTableHistory versions, the stage
+// keeps correcting with the tables it has and switches a frame later (never blocks).
+//
 // Thread-safety: configure() and process() on the photometric thread (or before start);
-// corrections().back()/publish() from one writer thread.
+// corrections().back()/publish() from one writer thread; tablesFor() and releaseTablesUpTo()
+// from one consumer thread (a later stage).
 
 #include <array>
+#include <atomic>
+#include <cstdint>
 #include <optional>
 
 #include "core/error.h"
@@ -35,6 +47,8 @@ struct PhotometricConfig {
   std::optional<ImageF32> inverse_vignette;
   // Multiply by e_ref / e (the /e of the rectification equation).
   bool normalize_exposure = false;
+  // Keep the tables of the last kTableHistory versions for a later stage (see above).
+  bool keep_history = false;
 };
 
 class PhotometricStage final : public Stage {
@@ -55,15 +69,36 @@ class PhotometricStage final : public Stage {
   [[nodiscard]] const photometric::CorrectionTables& current() const { return tables_.front(); }
   // Number of times process() switched to newer tables (photometric thread, or after join()).
   [[nodiscard]] std::uint64_t swaps() const { return swaps_; }
+  // Swaps put off by a frame because the consumer still held every history entry.
+  [[nodiscard]] std::uint64_t deferredSwaps() const { return deferred_swaps_; }
+
+  static constexpr std::size_t kTableHistory = 4;
+  // Consumer side (keep_history): the tables of `version`, or nullptr when they are not kept
+  // (keep_history off, or a version the consumer released). Valid until releaseTablesUpTo().
+  [[nodiscard]] const photometric::CorrectionTables* tablesFor(std::uint64_t version) const;
+  // The consumer will not ask for `version` or older again.
+  void releaseTablesUpTo(std::uint64_t version) {
+    released_.store(version, std::memory_order_release);
+  }
 
  private:
+  void keep(const photometric::CorrectionTables& t);  // into the history (photometric thread)
+
   int width_ = 0;
   int height_ = 0;
   bool normalize_exposure_ = false;
   float exposure_ref_us_ = 0.0F;
   float exposure_last_us_ = 0.0F;
   std::uint64_t swaps_ = 0;
+  std::uint64_t deferred_swaps_ = 0;
   TripleBuffer<photometric::CorrectionTables> tables_;
+  bool keep_history_ = false;
+  std::array<photometric::CorrectionTables, kTableHistory> history_;
+  // Each entry's version (0: empty or being rewritten); read by the consumer, which reads an
+  // entry's tables only when their version is one it has not released (never a reused entry).
+  std::array<std::atomic<std::uint64_t>, kTableHistory> history_version_{};
+  std::size_t history_next_ = 0;
+  std::atomic<std::uint64_t> released_{0};
 };
 
 // Builds the coarser pyramid levels from level 0 (the front half of tracking: the direct

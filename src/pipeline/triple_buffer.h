@@ -60,6 +60,10 @@ class TripleBuffer {
     return true;
   }
   [[nodiscard]] const T& front() const { return buffers_[front_]; }
+  // Reader side: a newer value waits for acquire().
+  [[nodiscard]] bool pending() const {
+    return (middle_.load(std::memory_order_relaxed) & kFresh) != 0U;
+  }
   // True until the writer has published at least once (front() is the default value).
   [[nodiscard]] bool empty() const { return published_.load(std::memory_order_relaxed) == 0; }
 

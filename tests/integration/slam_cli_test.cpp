@@ -110,7 +110,8 @@ TEST_F(SlamCli, SynchronousReplayIsDeterministic) {
 class SlamCliAccuracy : public SlamCli {};
 
 // Auto-exposure: the true calibration tracks it; raw frames (affine brightness only) track it
-// worse; the inline calibration keeps tracking.
+// worse; the inline calibration, whose tables change while the odometry runs, tracks it as well
+// as the true one.
 TEST_F(SlamCliAccuracy, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrames) {
   const fs::path seq = sim("autoexp", 1, 300);
   const json file = slam(seq, "file", dir_ / "file");
@@ -121,14 +122,18 @@ TEST_F(SlamCliAccuracy, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrame
   const double e_off = off["ate"]["rmse_rel_path_pct"].get<double>();
   std::printf("autoexp seed 1 320x240 300 frames: ATE %% of path file %.3f online %.3f off %.3f\n",
               e_file, e_online, e_off);
-  // Measured 0.44 / 6.8 / 15.1 % (raw frames lose track once and re-initialise). The inline
-  // calibration does not validate within these 10 s at this size, and tracking on its changing
-  // estimates drifts: the "within 10 % of file" is not met yet (docs/DIRECT.md), so it
-  // is asserted only that it keeps tracking.
+  // Measured 0.52 / 0.35 / 15.1 % (raw frames lose track once and re-initialise). The inline
+  // calibration does not validate within these 10 s at this size; it publishes 27 estimates, and
+  // at each the odometry re-corrects its keyframes with the new tables (without that: 6.8 %).
+  // The bar: online within 10 % of the true calibration, clearly better than raw frames.
   EXPECT_LT(e_file, 0.8);
   EXPECT_GT(file["tracked_fraction"].get<double>(), 0.95);
   EXPECT_GT(online["tracked_fraction"].get<double>(), 0.95);
   EXPECT_LT(e_file, e_off);
+  EXPECT_LT(e_online, 1.1 * e_file);
+  EXPECT_LT(e_online, 0.25 * e_off);
+  const json stats = readJson(dir_ / "online" / "stats.json");
+  EXPECT_GT(stats["slam"]["recorrections"].get<int>(), 0);
 }
 
 }  // namespace

@@ -5,4 +5,4 @@
 lumaslam_add_library(lumaslam_direct
   SOURCES pixel_selector.cpp gradient_pyramid.cpp direct_tracker.cpp immature_point.cpp
           marginalization.cpp window.cpp odometry.cpp two_view.cpp
-  DEPS lumaslam_core lumaslam_features spdlog::spdlog)
+  DEPS lumaslam_core lumaslam_features lumaslam_photometric spdlog::spdlog)

@@ -27,6 +27,18 @@ bool ImmaturePoint::init(const GradientPyramid& host, float u, float v, float gr
   }
   u_ = static_cast<float>(x);
   v_ = static_cast<float>(y);
+  resample(host, gradient_weight_c);
+  idepth_min_ = 0.0F;
+  idepth_max_ = std::numeric_limits<float>::infinity();
+  quality_ = 0.0F;
+  last_status_ = TraceStatus::Skipped;
+  return true;
+}
+
+void ImmaturePoint::resample(const GradientPyramid& host, float gradient_weight_c) {
+  const ImageView<const Texel> img = host.level(0);
+  const auto x = static_cast<int>(u_);
+  const auto y = static_cast<int>(v_);
   const float c2 = gradient_weight_c * gradient_weight_c;
   for (std::size_t j = 0; j < kPatternSize; ++j) {
     const Texel& t = img(x + kPattern[j][0], y + kPattern[j][1]);
@@ -34,11 +46,6 @@ bool ImmaturePoint::init(const GradientPyramid& host, float u, float v, float gr
     weight_[j] = gradientWeight(t, c2);
     grad_[j] = {t.dx, t.dy};
   }
-  idepth_min_ = 0.0F;
-  idepth_max_ = std::numeric_limits<float>::infinity();
-  quality_ = 0.0F;
-  last_status_ = TraceStatus::Skipped;
-  return true;
 }
 
 TraceStatus ImmaturePoint::trace(const GradientPyramid& target, const Pinhole& camera,

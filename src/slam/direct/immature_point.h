@@ -56,6 +56,10 @@ class ImmaturePoint {
   // the border.
   bool init(const GradientPyramid& host, float u, float v, float gradient_weight_c = 50.0F);
 
+  // The host image was replaced (re-corrected with new photometric tables): its intensities,
+  // weights and gradients are sampled again; the depth interval stays.
+  void resample(const GradientPyramid& host, float gradient_weight_c = 50.0F);
+
   TraceStatus trace(const GradientPyramid& target, const Pinhole& camera, const SE3d& T_target_host,
                     const AffineBrightness& affine, const TraceConfig& config);
 

@@ -7,6 +7,8 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "photometric/correction.h"
+
 namespace lumaslam::direct {
 
 namespace {
@@ -80,9 +82,14 @@ Result<void> Odometry::configure(const OdometryConfig& config, const Pinhole& ca
     init_images_.emplace_back(width, height);
   }
   init_frames_.assign(static_cast<std::size_t>(config.init_buffer_frames), {-1, 0});
+  init_versions_.assign(static_cast<std::size_t>(config.init_buffer_frames), 0);
   init_buffer_count_ = 0;
   init_buffer_start_ = 0;
   init_pyramid_.allocate(width, height, config.levels);
+  recorrect_pyramid_.allocate(width, height, config.levels);
+  for (auto& r : slot_raw_) {
+    r.resize(width, height);
+  }
   init_gp_.allocate(width, height, config.levels);
   const auto cand = static_cast<std::size_t>(config.selector.target) * 2;
   candidates_.assign(cand, Candidate{});
@@ -130,8 +137,57 @@ bool Odometry::brightnessFixed(int slot) const {
 }
 
 void Odometry::stampSlot(int slot) {
-  slot_calibrated_[static_cast<std::size_t>(slot)] = config_.calibrated;
-  slot_version_[static_cast<std::size_t>(slot)] = tables_version_;
+  const auto s = static_cast<std::size_t>(slot);
+  slot_calibrated_[s] = config_.calibrated;
+  slot_version_[s] = tables_version_;
+  slot_has_raw_[s] = frame_has_raw_;
+  if (frame_has_raw_) {
+    copyPixels(frame_raw_, slot_raw_[s].view());
+    slot_scale_[s] = frame_scale_;
+  }
+}
+
+void Odometry::setRawFrame(ImageView<const std::uint8_t> raw, float exposure_scale) {
+  frame_has_raw_ = raw.width() == width_ && raw.height() == height_;
+  frame_raw_ = raw;
+  frame_scale_ = exposure_scale;
+}
+
+int Odometry::recorrect(const photometric::CorrectionTables& tables, bool calibrated) {
+  int n = 0;
+  for (int s : window_.order()) {
+    const auto ss = static_cast<std::size_t>(s);
+    if (!slot_has_raw_[ss]) {
+      continue;
+    }
+    photometric::rectify(slot_raw_[ss].view(), tables, slot_scale_[ss],
+                         recorrect_pyramid_.level(0));
+    recorrect_pyramid_.buildFromLevel0();
+    window_.pyramid(s).build(recorrect_pyramid_);
+    window_.refreshHost(s);
+    SlotImmature& im = immature_[ss];
+    for (std::size_t i = 0; i < im.count; ++i) {
+      if (im.alive[i] != 0U) {
+        im.points[i].resample(window_.pyramid(s), config_.tracker.gradient_weight_c);
+      }
+    }
+    slot_calibrated_[ss] = calibrated;
+    slot_version_[ss] = tables.version;
+    ++n;
+  }
+  if (n == 0) {
+    return 0;
+  }
+  ++counters_.recorrections;
+  window_.forgetBrightness();
+  last_affine_ = {};
+  last_tables_version_ = tables.version;  // the window and the next frame agree again
+  if (ref_slot_ >= 0 && state_ != OdometryState::Initializing) {
+    setTrackingReference();
+  }
+  spdlog::debug("odometry: {} keyframes re-corrected with tables version {} ({})", n,
+                tables.version, calibrated ? "trusted" : "estimate");
+  return n;
 }
 
 void Odometry::updateWindowPrior() {
@@ -196,10 +252,10 @@ FrameResult Odometry::process(std::int64_t frame, std::int64_t t_ns, const Pyram
                               std::span<const features::TrackPoint> tracks) {
   ++counters_.frames;
   frame_gp_.build(pyramid);
-  if (state_ == OdometryState::Initializing) {
-    return initialize(frame, t_ns, pyramid, tracks);
-  }
-  return track(frame, t_ns, pyramid);
+  FrameResult r = state_ == OdometryState::Initializing ? initialize(frame, t_ns, pyramid, tracks)
+                                                        : track(frame, t_ns, pyramid);
+  frame_has_raw_ = false;  // the view is the caller's, for this frame only
+  return r;
 }
 
 void Odometry::selectCandidates(int slot, const PyramidF32& pyramid) {
@@ -410,12 +466,9 @@ void Odometry::bufferInitFrame(std::int64_t frame, std::int64_t t_ns, const Pyra
   } else {
     ++init_buffer_count_;
   }
-  const ImageView<const float> src = pyramid.level(0);
-  ImageView<float> dst = init_images_[idx].view();
-  for (int y = 0; y < src.height(); ++y) {
-    std::copy_n(src.row(y), src.width(), dst.row(y));
-  }
+  copyPixels(pyramid.level(0), init_images_[idx].view());
   init_frames_[idx] = {frame, t_ns};
+  init_versions_[idx] = tables_version_;
 }
 
 void Odometry::trackBufferedInitFrames() {
@@ -448,7 +501,9 @@ void Odometry::trackBufferedInitFrames() {
     // interpolated along the motion between the two keyframes.
     const std::array<SE3d, 2> guess = {velocity * T_prev, SE3d::exp(f * xi)};
     AffinePrior prior;
-    if (brightnessFixed(slot0)) {
+    // Corrected with the first keyframe's tables (not older ones it was re-corrected from).
+    if (slot_calibrated_[static_cast<std::size_t>(slot0)] &&
+        init_versions_[idx] == slot_version_[static_cast<std::size_t>(slot0)]) {
       prior.weight_a = config_.affine_prior_a;
       prior.weight_b = config_.affine_prior_b;
     }

@@ -51,6 +51,10 @@
 #include "slam/direct/window.h"
 #include "slam/features/feature_tracker.h"
 
+namespace lumaslam::photometric {
+struct CorrectionTables;
+}
+
 namespace lumaslam::direct {
 
 struct OdometryConfig {
@@ -128,6 +132,7 @@ struct OdometryCounters {
   std::uint64_t init_frames_tracked = 0;  // waiting frames tracked after initialisation
   std::uint64_t activated = 0;
   std::uint64_t optimizations = 0;
+  std::uint64_t recorrections = 0;  // window re-corrected with new photometric tables
   double last_rmse = 0.0;
 };
 
@@ -162,6 +167,19 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   // tables' version. The brightness prior a = b = 0 applies between frames of one trusted
   // version only; otherwise (a, b) are free.
   void setFrameCorrection(bool calibrated, std::uint64_t tables_version);
+
+  // The next frame's 8-bit image as the camera delivered it and the exposure scale its
+  // correction used (I' = scale * lut[M] * invV(x)); kept with each keyframe so that recorrect()
+  // can apply new tables to the window. Valid until process() returns; without it (the frames
+  // are corrected elsewhere, e.g. tests), recorrect() cannot re-correct that keyframe.
+  void setRawFrame(ImageView<const std::uint8_t> raw, float exposure_scale);
+  // The photometric tables changed (the inline calibration published an estimate or its
+  // validated result): every window keyframe is corrected again from its raw image with `tables`
+  // (the ones the next frame was corrected with), its points re-sampled, the brightness
+  // parameters restarted, so that tracking and the window never compare images corrected with
+  // different tables. Call before process() of the first frame with the new tables.
+  // Allocation-free. Returns the keyframes re-corrected.
+  int recorrect(const photometric::CorrectionTables& tables, bool calibrated);
 
   [[nodiscard]] OdometryState state() const { return state_; }
   [[nodiscard]] const OdometryCounters& counters() const { return counters_; }
@@ -233,6 +251,14 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   std::uint64_t last_tables_version_ = 0;
   std::array<bool, kMaxWindow> slot_calibrated_{};
   std::array<std::uint64_t, kMaxWindow> slot_version_{};
+  // Each window keyframe's raw image and exposure scale (recorrect()).
+  std::array<ImageU8, kMaxWindow> slot_raw_;
+  std::array<float, kMaxWindow> slot_scale_{};
+  std::array<bool, kMaxWindow> slot_has_raw_{};
+  ImageView<const std::uint8_t> frame_raw_;
+  float frame_scale_ = 1.0F;
+  bool frame_has_raw_ = false;
+  PyramidF32 recorrect_pyramid_;
 
   DirectTracker tracker_;
   Window window_;
@@ -258,6 +284,7 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   std::vector<float> flow_scratch_;
   std::vector<ImageF32> init_images_;  // ring of waiting frames' level 0
   std::vector<std::pair<std::int64_t, std::int64_t>> init_frames_;  // (frame, t_ns) per entry
+  std::vector<std::uint64_t> init_versions_;  // tables each entry was corrected with
   std::size_t init_buffer_start_ = 0;
   std::size_t init_buffer_count_ = 0;
   struct InitPending {

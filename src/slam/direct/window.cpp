@@ -129,13 +129,7 @@ bool Window::addPoint(int slot, float u, float v, float idepth) {
   p.u = static_cast<float>(x);
   p.v = static_cast<float>(y);
   p.idepth = idepth;
-  const float c2 = config_.gradient_weight_c * config_.gradient_weight_c;
-  for (int j = 0; j < kPatternSize; ++j) {
-    const auto& o = kPattern[static_cast<std::size_t>(j)];
-    const Texel& t = img(x + o[0], y + o[1]);
-    p.intensity[static_cast<std::size_t>(j)] = t.i;
-    p.weight[static_cast<std::size_t>(j)] = gradientWeight(t, c2);
-  }
+  samplePattern(p);
   for (int s = 0; s < kMaxWindow; ++s) {
     p.active[static_cast<std::size_t>(s)] =
         (s != slot && frames_[static_cast<std::size_t>(s)].used) ? 1 : 0;
@@ -638,6 +632,91 @@ void Window::removeDeadPoints(OptimizeStats& stats) {
     ++w;
   }
   num_points_ = w;
+}
+
+void Window::samplePattern(WindowPoint& p) const {
+  const ImageView<const Texel> img = pyramids_[p.host].level(0);
+  const auto x = static_cast<int>(p.u);
+  const auto y = static_cast<int>(p.v);
+  const float c2 = config_.gradient_weight_c * config_.gradient_weight_c;
+  for (std::size_t j = 0; j < kPattern.size(); ++j) {
+    const Texel& t = img(x + kPattern[j][0], y + kPattern[j][1]);
+    p.intensity[j] = t.i;
+    p.weight[j] = gradientWeight(t, c2);
+  }
+}
+
+void Window::refreshHost(int slot) {
+  for (std::size_t i = 0; i < num_points_; ++i) {
+    if (points_[i].host == slot) {
+      samplePattern(points_[i]);
+    }
+  }
+}
+
+void Window::forgetBrightness() {
+  for (auto& f : frames_) {
+    f.affine = {};
+  }
+  for (auto& x0 : prior_x0_) {
+    x0.affine = {};
+  }
+  if (!prior_active_) {
+    return;
+  }
+  // Schur complement of the 2 x kMaxWindow affine dimensions out of the prior:
+  // H' = H_pp - H_pa H_aa^-1 H_ap, b' = b_p - H_pa H_aa^-1 b_a (the prior minimised over them).
+  constexpr int kA = 2 * kMaxWindow;
+  constexpr int kP = kWindowDims - kA;
+  std::array<Eigen::Index, kP> ip{};
+  std::array<Eigen::Index, kA> ia{};
+  for (std::size_t s = 0; s < kMaxWindow; ++s) {
+    const Eigen::Index o = offset(static_cast<int>(s));
+    for (std::size_t d = 0; d < 6; ++d) {
+      ip[6 * s + d] = o + static_cast<Eigen::Index>(d);
+    }
+    ia[2 * s] = o + 6;
+    ia[2 * s + 1] = o + 7;
+  }
+  Eigen::Matrix<double, kP, kP> H_pp;
+  Eigen::Matrix<double, kP, kA> H_pa;
+  Eigen::Matrix<double, kA, kA> H_aa;
+  Eigen::Matrix<double, kP, 1> b_p;
+  Eigen::Matrix<double, kA, 1> b_a;
+  for (std::size_t i = 0; i < ip.size(); ++i) {
+    b_p(static_cast<Eigen::Index>(i)) = prior_b_(ip[i]);
+    for (std::size_t j = 0; j < ip.size(); ++j) {
+      H_pp(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) =
+          prior_hessian_(ip[i], ip[j]);
+    }
+    for (std::size_t j = 0; j < ia.size(); ++j) {
+      H_pa(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) =
+          prior_hessian_(ip[i], ia[j]);
+    }
+  }
+  for (std::size_t i = 0; i < ia.size(); ++i) {
+    b_a(static_cast<Eigen::Index>(i)) = prior_b_(ia[i]);
+    for (std::size_t j = 0; j < ia.size(); ++j) {
+      H_aa(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) =
+          prior_hessian_(ia[i], ia[j]);
+    }
+  }
+  // Slots without prior information have zero rows here (and in H_pa): regularised, inert.
+  H_aa.diagonal().array() += 1e-9 * std::max(1.0, H_aa.diagonal().cwiseAbs().maxCoeff());
+  ldlt_a_.compute(H_aa);
+  const Eigen::Matrix<double, kA, kP> X = ldlt_a_.solve(H_pa.transpose());
+  const Eigen::Matrix<double, kP, kP> H_red = H_pp - H_pa * X;
+  const Eigen::Matrix<double, kP, 1> b_red = b_p - X.transpose() * b_a;
+  prior_hessian_.setZero();
+  prior_b_.setZero();
+  for (std::size_t i = 0; i < ip.size(); ++i) {
+    prior_b_(ip[i]) = b_red(static_cast<Eigen::Index>(i));
+    for (std::size_t j = 0; j < ip.size(); ++j) {
+      prior_hessian_(ip[i], ip[j]) =
+          0.5 * (H_red(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) +
+                 H_red(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(i)));
+    }
+  }
 }
 
 int Window::projectInto(int slot, std::span<ReferencePoint> out) const {

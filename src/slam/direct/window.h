@@ -165,6 +165,20 @@ class Window {  // NOLINT(clang-analyzer-optin.performance.Padding)
     config_.affine_prior_b = weight_b;
   }
   [[nodiscard]] bool hasPrior() const { return prior_active_; }
+  // The prior's Hessian over the stacked (xi, a, b) of the slots (tests).
+  [[nodiscard]] const Eigen::Matrix<double, kWindowDims, kWindowDims>& priorHessian() const {
+    return prior_hessian_;
+  }
+
+  // The keyframe image of `slot` was replaced (re-corrected with new photometric tables,
+  // pyramid(slot) rebuilt by the caller): the intensities and gradient weights of the points it
+  // hosts are sampled again.
+  void refreshHost(int slot);
+  // Every keyframe image was re-corrected: the affine brightness estimated against the old
+  // images means nothing now. Each keyframe's (a, b) restarts at 0, and the prior forgets them
+  // (their dimensions are marginalised out of it: its information on the poses stays, reduced
+  // by what it owed to the brightness). Allocation-free.
+  void forgetBrightness();
 
  private:
   struct Linearization {
@@ -204,6 +218,7 @@ class Window {  // NOLINT(clang-analyzer-optin.performance.Padding)
   void backupSystem();  // H_, b_ and the per-point Schur terms
   void restoreSystem();
   [[nodiscard]] bool isFixed(int slot) const { return slot == fixed_slot_; }
+  void samplePattern(WindowPoint& p) const;  // intensity and weight from the host's level 0
 
   WindowConfig config_;
   Pinhole camera_;
@@ -252,6 +267,7 @@ class Window {  // NOLINT(clang-analyzer-optin.performance.Padding)
   std::array<bool, kMaxWindow> prior_has_x0_{};
   std::array<WindowKeyframeState, kMaxWindow> prior_x0_;
   Eigen::LDLT<Eigen::Matrix<double, kFrameDims, kFrameDims>> ldlt_m_;
+  Eigen::LDLT<Eigen::Matrix<double, 2 * kMaxWindow, 2 * kMaxWindow>> ldlt_a_;
 };
 
 }  // namespace lumaslam::direct

@@ -6,12 +6,15 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <cstdio>
 #include <thread>
+#include <utility>
 
 #include <gtest/gtest.h>
 
 #include "pipeline/frame_pool.h"
 #include "pipeline/photometric_stage.h"
+#include "pipeline/spsc_ring.h"
 
 namespace lumaslam::pipeline {
 namespace {
@@ -133,6 +136,101 @@ TEST(PhotometricStage, TablesSwappedWhileFramesFlowAreNeverMixedWithinAFrame) {
   EXPECT_EQ(mixed, 0U);
   EXPECT_EQ(last_version, last_published.load());
   EXPECT_GE(stage.swaps(), 1U);
+}
+
+// The table history for a later stage (PhotometricConfig::keep_history): a consumer thread
+// that looks up each frame's tables by the frame's version gets exactly those tables, even while
+// the calibration keeps publishing and the stage keeps switching; when the consumer holds every
+// entry the stage switches later instead of overwriting one (deferred, never blocking).
+TEST(PhotometricStage, KeepsEachVersionsTablesForALaterStageUntilItReleasesThem) {
+  constexpr int kW = 64;
+  constexpr int kH = 48;
+  constexpr std::uint32_t kSlots = 8;
+  auto pool = FramePool::create({kSlots, kW, kH, 1});
+  ASSERT_TRUE(pool.has_value());
+  PhotometricConfig pc{kW, kH, std::nullopt, std::nullopt};
+  pc.keep_history = true;
+  PhotometricStage stage;
+  ASSERT_TRUE(stage.configure(std::move(pc)).has_value());
+  ASSERT_NE(stage.tablesFor(1), nullptr);  // the initial tables
+  std::atomic<bool> stop{false};
+  std::thread writer([&] {
+    std::uint64_t v = 2;
+    while (!stop.load(std::memory_order_acquire)) {
+      photometric::CorrectionTables& t = stage.corrections().back();
+      t.lut.fill(static_cast<float>(v));
+      t.has_vignette = true;
+      t.inverse_vignette.fill(static_cast<std::uint16_t>(v & 0xFFFFU));
+      t.version = v++;
+      stage.corrections().publish();
+    }
+  });
+  // Photometric thread (this one) -> consumer thread through a ring of slot indices; the
+  // consumer checks the tables of each frame's version and releases them a little later.
+  SpscRing ring(kSlots);
+  std::atomic<bool> done{false};
+  std::atomic<std::uint64_t> wrong{0};
+  std::atomic<std::uint64_t> missing{0};
+  std::atomic<std::uint64_t> checked{0};
+  std::thread consumer([&] {
+    std::uint64_t last = 0;
+    for (;;) {
+      SlotIndex i = kInvalidSlot;
+      if (!ring.tryPop(i)) {
+        if (!done.load(std::memory_order_acquire)) {
+          std::this_thread::yield();
+          continue;
+        }
+        if (!ring.tryPop(i)) {
+          return;  // the producer is done and the ring is empty
+        }
+      }
+      const std::uint64_t v = (*pool)->slot(i).meta.correction_version;
+      if (v != last) {
+        const photometric::CorrectionTables* t = stage.tablesFor(v);
+        if (t == nullptr) {
+          missing.fetch_add(1);
+        } else {
+          // Version 1: the initial identity tables (lut[M] = M, no vignette).
+          const bool ok = t->version == v &&
+                          (v == 1 ? t->lut[255] == 255.0F && !t->has_vignette
+                                  : t->lut[0] == static_cast<float>(v) &&
+                                        t->lut[255] == static_cast<float>(v) &&
+                                        t->inverse_vignette(0, 0) == (v & 0xFFFFU) &&
+                                        t->inverse_vignette(kW - 1, kH - 1) == (v & 0xFFFFU));
+          wrong.fetch_add(ok ? 0 : 1);
+          checked.fetch_add(1);
+        }
+        stage.releaseTablesUpTo(v);
+        last = v;
+      }
+      (*pool)->release(i);
+    }
+  });
+  constexpr int kFrames = 2000;
+  for (int f = 0; f < kFrames; ++f) {
+    SlotIndex i = kInvalidSlot;
+    while ((i = (*pool)->tryAcquire()) == kInvalidSlot) {
+      std::this_thread::yield();
+    }
+    (*pool)->slot(i).raw.fill(1);
+    ASSERT_EQ(stage.process((*pool)->slot(i)), StageResult::Forward);
+    while (!ring.tryPush(i)) {
+      std::this_thread::yield();
+    }
+  }
+  done.store(true, std::memory_order_release);
+  consumer.join();
+  stop.store(true, std::memory_order_release);
+  writer.join();
+  EXPECT_EQ(wrong.load(), 0U);
+  EXPECT_EQ(missing.load(), 0U);
+  EXPECT_GT(checked.load(), 10U);
+  EXPECT_GE(stage.swaps(), checked.load() - 1);
+  std::printf("%llu versions checked, %llu swaps, %llu deferred\n",
+              static_cast<unsigned long long>(checked.load()),
+              static_cast<unsigned long long>(stage.swaps()),
+              static_cast<unsigned long long>(stage.deferredSwaps()));
 }
 
 }  // namespace

@@ -44,11 +44,13 @@ class SimFrames {
     const int h = cfg->height;
     const auto& k = sim_->intrinsics();
     camera_ = {k.fx, k.fy, k.cx, k.cy};
-    photometric::CorrectionTables tables;
+    photometric::CorrectionTables& tables = tables_;
     tables.reserve(w, h);
     if (!photometric::bake(sim_->response(), &sim_->vignette(), w, h, tables)) {
       return;
     }
+    tables.version = 1;
+    tables.flags = photometric::CorrectionFromFile;
     ImageU8 raw(w, h);
     ImageF32 rect(w, h);
     double e_ref = 0.0;
@@ -59,6 +61,7 @@ class SimFrames {
       }
       const double scale = normalise_exposure ? e_ref / info.exposure_ms : 1.0;
       photometric::rectify(raw.view(), tables, static_cast<float>(scale), rect.view());
+      scales_.push_back(static_cast<float>(scale));
       auto pyr = std::make_unique<PyramidF32>();
       pyr->allocate(w, h, levels);
       pyr->build(rect.view());
@@ -85,6 +88,9 @@ class SimFrames {
   }
   // The 8-bit frame as the camera gave it (what the ORB front end tracks on).
   [[nodiscard]] const ImageU8& raw(int i) const { return *raws_[static_cast<std::size_t>(i)]; }
+  // The exposure scale frame i was corrected with (e_ref / e_i, or 1), and the true tables.
+  [[nodiscard]] float scale(int i) const { return scales_[static_cast<std::size_t>(i)]; }
+  [[nodiscard]] const photometric::CorrectionTables& tables() const { return tables_; }
   [[nodiscard]] const PyramidF32& pyramid(int i) const {
     return *pyramids_[static_cast<std::size_t>(i)];
   }
@@ -112,6 +118,8 @@ class SimFrames {
   std::vector<std::unique_ptr<ImageU8>> raws_;
   std::vector<std::unique_ptr<GradientPyramid>> gradients_;
   std::vector<sim::FrameInfo> infos_;
+  std::vector<float> scales_;
+  photometric::CorrectionTables tables_;
   bool ok_ = false;
 };
 

@@ -12,6 +12,7 @@
 
 #include "direct_fixture.h"
 #include "eval/alignment.h"
+#include "photometric/correction.h"
 #include "pipeline/alloc_counter.h"
 #include "slam/features/feature_tracker.h"
 
@@ -39,10 +40,22 @@ OdometryConfig testConfig(const testing::SimFrames& sim) {
   return oc;
 }
 
+// Frames corrected with other tables before frame `at`, the true ones from `at` on (as when the
+// inline calibration replaces an estimate); with `recorrect` the odometry gets the raw frames and
+// re-corrects its window at the change.
+struct TableSwitch {
+  const photometric::CorrectionTables* before = nullptr;
+  int at = -1;
+  bool recorrect = true;
+};
+
 // Runs the odometry over the frames (`repeat_first`: the first frame over and over, a camera at
 // rest). Counts allocations from frame `warmup` on.
-OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int warmup = 1 << 30) {
+OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int warmup = 1 << 30,
+                   const TableSwitch& sw = {}) {
   OdoRun run;
+  PyramidF32 corrected;
+  corrected.allocate(sim.width(), sim.height(), sim.pyramid(0).levels());
   features::FeatureTracker ft;
   features::TrackerConfig tc;
   tc.orb.max_features = 600;
@@ -66,7 +79,23 @@ OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int
         }
       }
     }
-    od.process(i, static_cast<std::int64_t>(i) * 33'333'333, sim.pyramid(src), {tp.data(), n});
+    const PyramidF32* pyr = &sim.pyramid(src);
+    if (sw.before != nullptr) {
+      const photometric::CorrectionTables& t = i < sw.at ? *sw.before : sim.tables();
+      if (i == sw.at && sw.recorrect) {
+        od.recorrect(t, true);
+      }
+      if (i < sw.at) {
+        photometric::rectify(sim.raw(src).view(), t, sim.scale(src), corrected.level(0));
+        corrected.buildFromLevel0();
+        pyr = &corrected;
+      }
+      od.setFrameCorrection(i >= sw.at, t.version);  // the estimate is not trusted
+      if (sw.recorrect) {
+        od.setRawFrame(sim.raw(src).view(), sim.scale(src));
+      }
+    }
+    od.process(i, static_cast<std::int64_t>(i) * 33'333'333, *pyr, {tp.data(), n});
   }
   if (warmup < sim.frames()) {
     run.allocs_after_warmup = alloc::threadCount() - before;
@@ -144,14 +173,56 @@ TEST(Odometry, IsDeterministic) {
   }
 }
 
+// An estimate of the calibration (a response bent by a power 0.7, no vignette) replaced by the
+// true tables at frame 60: the keyframes are re-corrected from their raw images and tracking
+// goes on as if the true tables had been there throughout.
+photometric::CorrectionTables bentEstimate(const testing::SimFrames& sim) {
+  photometric::CorrectionTables t;
+  for (std::size_t m = 0; m < t.lut.size(); ++m) {
+    t.lut[m] = 255.0F * std::pow(sim.tables().lut[m] / sim.tables().lut[255], 0.7F);
+  }
+  t.version = 0;  // before the true tables (version 1)
+  t.flags = photometric::CorrectionEstimate;
+  return t;
+}
+
+TEST(Odometry, RecorrectsItsKeyframesWhenTheTablesChange) {
+  testing::SimFrames sim("const", 1, 120, 320, /*clean=*/false);
+  ASSERT_TRUE(sim.ok());
+  const photometric::CorrectionTables estimate = bentEstimate(sim);
+  const OdoRun with = runOdometry(sim, false, 1 << 30, {&estimate, 60, true});
+  const OdoRun without = runOdometry(sim, false, 1 << 30, {&estimate, 60, false});
+  const OdoRun truth = runOdometry(sim);
+  std::printf(
+      "const seed 1 320x240, bent estimate -> true tables at frame 60: ATE %.3f %% re-corrected "
+      "(%llu lost), %.3f %% not (%llu lost, %llu re-init), %.3f %% true tables throughout\n",
+      100.0 * with.ate_rmse / with.path, static_cast<unsigned long long>(with.counters.lost),
+      100.0 * without.ate_rmse / without.path,
+      static_cast<unsigned long long>(without.counters.lost),
+      static_cast<unsigned long long>(without.counters.reinitializations),
+      100.0 * truth.ate_rmse / truth.path);
+  EXPECT_EQ(with.counters.recorrections, 1U);
+  EXPECT_EQ(without.counters.recorrections, 0U);
+  EXPECT_EQ(with.counters.lost, 0U);
+  EXPECT_EQ(with.counters.reinitializations, 0U);
+  // Measured 1.65 % re-corrected (the first 60 frames, initialisation included, ran on the bent
+  // estimate with free brightness), 24.5 % not (lost at the change, re-initialised), 0.69 % with
+  // the true tables throughout.
+  EXPECT_LT(with.ate_rmse / with.path, 0.025);
+  EXPECT_LT(with.ate_rmse, 0.25 * without.ate_rmse);
+}
+
 TEST(Odometry, ProcessAllocatesNothingAfterWarmUp) {
   if (!alloc::available()) {
     GTEST_SKIP() << "allocation counter unavailable (sanitizer build)";
   }
   testing::SimFrames sim("const", 1, 90, 320, /*clean=*/false);
   ASSERT_TRUE(sim.ok());
-  // Warm-up: initialisation (two-view geometry allocates its result) and the first keyframes.
-  const OdoRun r = runOdometry(sim, false, 40);
+  // Warm-up: initialisation (two-view geometry allocates its result) and the first keyframes;
+  // after it, a change of tables at frame 60 (the window re-corrected) allocates nothing either.
+  const photometric::CorrectionTables estimate = bentEstimate(sim);
+  const OdoRun r = runOdometry(sim, false, 40, {&estimate, 60, true});
+  EXPECT_EQ(r.counters.recorrections, 1U);
   ASSERT_GE(r.counters.initialized_at_frame, 0);
   ASSERT_LT(r.counters.initialized_at_frame, 40);
   EXPECT_GT(r.counters.keyframes, 10U);  // keyframes, marginalisation and activation included
