@@ -58,19 +58,33 @@ std::vector<std::vector<std::string>> rows(const fs::path& p) {
 
 class CalibrateCli : public lumaslam::testing::CliTest {
  protected:
-  // One sequence for every test of the suite (rendering is the slow part).
-  static void SetUpTestSuite() { fs::remove_all(sequence()); }
-  static void TearDownTestSuite() { fs::remove_all(sequence()); }
+  // One sequence for every test of the suite (rendering is the slow part: minutes under ASan).
+  // ctest runs each test in its own process, so it is kept beside the binary that rendered it,
+  // named by that binary's time stamp (a rebuilt simulator renders it again), and rendered into
+  // a temporary folder renamed into place (two tests starting at once cannot see half of it).
   static fs::path sequence() {
-    return fs::temp_directory_path() / ("lumaslam_calib_seq_" + std::to_string(::getpid()));
+    const auto stamp = fs::last_write_time(LUMASLAM_BINARY).time_since_epoch().count();
+    return fs::path(LUMASLAM_BINARY).parent_path() / "test-cache" /
+           ("calib_autoexp2_300_" + std::to_string(stamp));
   }
   void SetUp() override {
     CliTest::SetUp();
     if (!fs::exists(seq_ / "times.txt")) {
+      std::error_code ec;
+      for (const auto& e : fs::directory_iterator(seq_.parent_path(), ec)) {
+        if (e.path().filename().string().rfind("calib_autoexp2_300_", 0) == 0 &&
+            e.path().filename().string().find(seq_.filename().string()) != 0) {
+          fs::remove_all(e.path(), ec);  // rendered by an older binary
+        }
+      }
+      const fs::path tmp = seq_.string() + ".tmp" + std::to_string(::getpid());
       const auto o = run({"sim", "--preset", "autoexp", "--seed", "2", "--frames", "300", "--width",
-                          "320", "--height", "240", "--out", seq_.string(), "-q"});
+                          "320", "--height", "240", "--out", tmp.string(), "-q"});
       ASSERT_EQ(o.exit_code, 0) << o.err;
+      fs::rename(tmp, seq_, ec);  // fails when another test got there first: theirs is used
+      fs::remove_all(tmp, ec);
     }
+    ASSERT_TRUE(fs::exists(seq_ / "times.txt")) << seq_;
   }
   const fs::path seq_ = sequence();
 };

@@ -1,7 +1,9 @@
 // The direct odometry end to end on simulated frames (src/slam/direct/odometry.h): it tracks a
 // `const` sequence after initialising from ORB tracks, to an ATE bound after Sim(3) alignment;
-// it never initialises on a camera at rest; it is deterministic; and after warm-up process()
-// allocates nothing (this binary links the allocation counter; sanitizer builds skip that).
+// it never initialises on a camera at rest; it is deterministic; it re-corrects its keyframes
+// when the photometric tables change; and after warm-up process() allocates nothing (this
+// binary links the allocation counter; sanitizer builds skip that). The OdometryAccuracy suite
+// (long runs with error bounds) is left out of the ASan and qemu-aarch64 runs (CMakePresets.json).
 #include "slam/direct/odometry.h"
 
 #include <cmath>
@@ -127,7 +129,7 @@ OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int
   return run;
 }
 
-TEST(Odometry, TracksConstAfterInitialisingWithinTheAteBound) {
+TEST(OdometryAccuracy, TracksConstAfterInitialisingWithinTheAteBound) {
   testing::SimFrames sim("const", 1, 120, 320, /*clean=*/false);
   ASSERT_TRUE(sim.ok());
   const OdoRun r = runOdometry(sim);
@@ -186,28 +188,26 @@ photometric::CorrectionTables bentEstimate(const testing::SimFrames& sim) {
   return t;
 }
 
-TEST(Odometry, RecorrectsItsKeyframesWhenTheTablesChange) {
+TEST(OdometryAccuracy, RecorrectsItsKeyframesWhenTheTablesChange) {
   testing::SimFrames sim("const", 1, 120, 320, /*clean=*/false);
   ASSERT_TRUE(sim.ok());
   const photometric::CorrectionTables estimate = bentEstimate(sim);
   const OdoRun with = runOdometry(sim, false, 1 << 30, {&estimate, 60, true});
   const OdoRun without = runOdometry(sim, false, 1 << 30, {&estimate, 60, false});
-  const OdoRun truth = runOdometry(sim);
   std::printf(
       "const seed 1 320x240, bent estimate -> true tables at frame 60: ATE %.3f %% re-corrected "
-      "(%llu lost), %.3f %% not (%llu lost, %llu re-init), %.3f %% true tables throughout\n",
+      "(%llu lost), %.3f %% not (%llu lost, %llu re-init)\n",
       100.0 * with.ate_rmse / with.path, static_cast<unsigned long long>(with.counters.lost),
       100.0 * without.ate_rmse / without.path,
       static_cast<unsigned long long>(without.counters.lost),
-      static_cast<unsigned long long>(without.counters.reinitializations),
-      100.0 * truth.ate_rmse / truth.path);
+      static_cast<unsigned long long>(without.counters.reinitializations));
   EXPECT_EQ(with.counters.recorrections, 1U);
   EXPECT_EQ(without.counters.recorrections, 0U);
   EXPECT_EQ(with.counters.lost, 0U);
   EXPECT_EQ(with.counters.reinitializations, 0U);
   // Measured 1.65 % re-corrected (the first 60 frames, initialisation included, ran on the bent
-  // estimate with free brightness), 24.5 % not (lost at the change, re-initialised), 0.69 % with
-  // the true tables throughout.
+  // estimate with free brightness), 24.5 % not (lost at the change, re-initialised); 0.69 % with
+  // the true tables throughout (the test above).
   EXPECT_LT(with.ate_rmse / with.path, 0.025);
   EXPECT_LT(with.ate_rmse, 0.25 * without.ate_rmse);
 }
