@@ -169,6 +169,9 @@ class Window {  // NOLINT(clang-analyzer-optin.performance.Padding)
   [[nodiscard]] const Eigen::Matrix<double, kWindowDims, kWindowDims>& priorHessian() const {
     return prior_hessian_;
   }
+  [[nodiscard]] const Eigen::Matrix<double, kWindowDims, 1>& priorGradient() const {
+    return prior_b_;
+  }
 
   // The keyframe image of `slot` was replaced (re-corrected with new photometric tables,
   // pyramid(slot) rebuilt by the caller): the intensities and gradient weights of the points it

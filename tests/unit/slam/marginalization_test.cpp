@@ -2,16 +2,21 @@
 // window-shaped problem: three 6-DoF frames and twenty inverse depths, each point seen from its
 // host and the other frames. The marginal prior must reproduce the full solution for the kept
 // variables and the kept block of the full covariance, compose (two steps = one), and leave a
-// system untouched when nothing is removed.
+// system untouched when nothing is removed. And the window's own elimination of the affine
+// dimensions from its prior agrees with it.
 #include "slam/direct/marginalization.h"
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <random>
 #include <vector>
 
 #include <Eigen/LU>
 #include <gtest/gtest.h>
+
+#include "direct_fixture.h"
+#include "slam/direct/window.h"
 
 namespace lumaslam::direct {
 namespace {
@@ -146,6 +151,69 @@ TEST(Marginalization, NothingRemovedLeavesTheSystem) {
   const MarginalPrior p = marginalize(s.H, s.b, none);
   EXPECT_EQ((p.H - s.H).norm(), 0.0);
   EXPECT_EQ((p.b - s.b).norm(), 0.0);
+}
+
+// Window::forgetBrightness() (the keyframes were re-corrected with new photometric tables): the
+// prior left after marginalising a keyframe of a real window (const seed 1, 320x240, three
+// keyframes at their true poses, points of the first at their true depths) loses its affine
+// dimensions exactly as the reference Schur complement above removes them, and every
+// keyframe's (a, b) restarts at 0.
+TEST(Marginalization, ForgettingTheBrightnessMarginalisesItOutOfTheWindowsPrior) {
+  testing::SimFrames sim("const", 1, 7, 320);
+  ASSERT_TRUE(sim.ok());
+  Window w;
+  ASSERT_TRUE(w.configure(WindowConfig{}, sim.camera(), sim.width(), sim.height()));
+  std::array<int, 3> slots{};
+  for (int k = 0; k < 3; ++k) {
+    slots[static_cast<std::size_t>(k)] =
+        w.addKeyframe(k, sim.info(3 * k).T_world_cam.inverse(), {0.01 * k, 0.5 * k});
+    w.pyramid(slots[static_cast<std::size_t>(k)]).build(sim.pyramid(3 * k));
+  }
+  int added = 0;
+  for (const ReferencePoint& p : testing::truePoints(sim, 0, 400)) {
+    added += w.addPoint(slots[0], p.u, p.v, p.idepth) ? 1 : 0;
+  }
+  ASSERT_GT(added, 200);
+  std::vector<MapPoint> map(1000);
+  ASSERT_GT(w.marginalize(slots[0], map), 0);
+  ASSERT_TRUE(w.hasPrior());
+  const Eigen::MatrixXd H = w.priorHessian();
+  const Eigen::VectorXd b = w.priorGradient();
+  // The affine dimensions carry information before (or the test would prove nothing).
+  const Eigen::Index a1 = kFrameDims * slots[1] + 6;
+  ASSERT_GT(H.block(a1, a1, 2, 2).norm(), 0.0);
+  std::vector<std::uint8_t> affine(kWindowDims, 0);
+  for (std::size_t s = 0; s < kMaxWindow; ++s) {
+    affine[kFrameDims * s + 6] = 1;
+    affine[kFrameDims * s + 7] = 1;
+  }
+  const MarginalPrior ref = marginalize(H, b, affine, 1e-9);
+  w.forgetBrightness();
+  const Eigen::MatrixXd& H2 = w.priorHessian();
+  const Eigen::VectorXd b2 = w.priorGradient();
+  Eigen::Index k = 0;
+  std::vector<Eigen::Index> kept;
+  for (Eigen::Index i = 0; i < kWindowDims; ++i) {
+    if (affine[static_cast<std::size_t>(i)] == 0U) {
+      kept.push_back(i);
+    } else {
+      EXPECT_EQ(H2.row(i).norm(), 0.0) << i;
+      EXPECT_EQ(b2(i), 0.0) << i;
+    }
+  }
+  const double scale = ref.H.norm();
+  for (std::size_t i = 0; i < kept.size(); ++i, ++k) {
+    EXPECT_NEAR(b2(kept[i]), ref.b(k), 1e-9 * std::max(1.0, ref.b.norm())) << i;
+    for (std::size_t j = 0; j < kept.size(); ++j) {
+      EXPECT_NEAR(H2(kept[i], kept[j]),
+                  ref.H(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)), 1e-9 * scale)
+          << i << "," << j;
+    }
+  }
+  for (int s : w.order()) {
+    EXPECT_EQ(w.keyframe(s).affine.a, 0.0);
+    EXPECT_EQ(w.keyframe(s).affine.b, 0.0);
+  }
 }
 
 }  // namespace
