@@ -2,7 +2,8 @@
 # Builds the release benchmarks, runs them and rewrites docs/BENCHMARKS.md with the machine, the
 # command and the date of this run. Every kernel benchmark carries its baseline in the same run
 # (memcpy for per-pixel passes, a mutex+condvar queue for the ring), because these machines are
-# shared and noisy: compare ratios within one run, not absolute numbers across runs.
+# shared and noisy: compare ratios within one run, not absolute numbers across runs. The SLAM's
+# end-to-end table (scripts/slam_eval.sh -> docs/SLAM_RESULTS.md) is appended as it was measured.
 #   scripts/bench.sh [--min-time SECONDS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -34,6 +35,15 @@ tmp=$(mktemp)
     "$b" --benchmark_min_time="$min_time" 2>&1 | grep -v '^\*\*\*WARNING'
     echo '```'
   done
+  # The pipeline end to end (accuracy, fps, latency, memory per sequence): scripts/slam_eval.sh
+  # measures it (minutes per sequence) and writes docs/SLAM_RESULTS.md; its last table is copied
+  # here with its own date, command and commit.
+  if [[ -f docs/SLAM_RESULTS.md ]]; then
+    echo
+    echo "## SLAM end to end (copied from docs/SLAM_RESULTS.md)"
+    echo
+    sed '1{/^# /d}' docs/SLAM_RESULTS.md
+  fi
 } >"$tmp"
 mv "$tmp" "$out"
 echo "wrote $out"

@@ -19,6 +19,24 @@
 namespace lumaslam::pipeline {
 namespace {
 
+// The calibration's side: publishes table sets of versions 2, 3, ... as fast as it can until
+// `stop`, each a constant LUT (its version) and a constant map (map_value(version)).
+template <typename MapValue>
+std::thread publishTables(PhotometricStage& stage, std::atomic<bool>& stop,
+                          std::atomic<std::uint64_t>& last_published, MapValue map_value) {
+  return std::thread([&stage, &stop, &last_published, map_value] {
+    for (std::uint64_t v = 2; !stop.load(std::memory_order_acquire); ++v) {
+      photometric::CorrectionTables& t = stage.corrections().back();
+      t.lut.fill(static_cast<float>(v));
+      t.has_vignette = true;
+      t.inverse_vignette.fill(map_value(v));
+      t.version = v;
+      stage.corrections().publish();
+      last_published.store(v, std::memory_order_release);
+    }
+  });
+}
+
 struct Block {
   std::array<std::uint64_t, 64> words{};
 };
@@ -96,19 +114,8 @@ TEST(PhotometricStage, TablesSwappedWhileFramesFlowAreNeverMixedWithinAFrame) {
   // reader starts once the first set is out, so the two really run concurrently.
   std::atomic<bool> stop{false};
   std::atomic<std::uint64_t> last_published{0};
-  std::thread writer([&] {
-    std::uint64_t v = 2;
-    while (!stop.load(std::memory_order_acquire)) {
-      photometric::CorrectionTables& t = stage.corrections().back();
-      t.lut.fill(static_cast<float>(v));
-      t.has_vignette = true;
-      t.inverse_vignette.fill(4096);  // 1 / V = 1
-      t.version = v;
-      stage.corrections().publish();
-      last_published.store(v, std::memory_order_release);
-      ++v;
-    }
-  });
+  std::thread writer = publishTables(
+      stage, stop, last_published, [](std::uint64_t) -> std::uint16_t { return 4096; });  // 1/V = 1
   while (last_published.load(std::memory_order_acquire) == 0) {
     std::this_thread::yield();
   }
@@ -154,16 +161,9 @@ TEST(PhotometricStage, KeepsEachVersionsTablesForALaterStageUntilItReleasesThem)
   ASSERT_TRUE(stage.configure(std::move(pc)).has_value());
   ASSERT_NE(stage.tablesFor(1), nullptr);  // the initial tables
   std::atomic<bool> stop{false};
-  std::thread writer([&] {
-    std::uint64_t v = 2;
-    while (!stop.load(std::memory_order_acquire)) {
-      photometric::CorrectionTables& t = stage.corrections().back();
-      t.lut.fill(static_cast<float>(v));
-      t.has_vignette = true;
-      t.inverse_vignette.fill(static_cast<std::uint16_t>(v & 0xFFFFU));
-      t.version = v++;
-      stage.corrections().publish();
-    }
+  std::atomic<std::uint64_t> last_published{0};
+  std::thread writer = publishTables(stage, stop, last_published, [](std::uint64_t v) {
+    return static_cast<std::uint16_t>(v & 0xFFFFU);
   });
   // Photometric thread (this one) -> consumer thread through a ring of slot indices; the
   // consumer checks the tables of each frame's version and releases them a little later.
