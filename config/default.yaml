@@ -51,11 +51,14 @@ features:
 # the ORB tracks (which it turns on).
 slam:
   enabled: true
-  preset: default         # default: ~2000 active points, 7 keyframes; embedded: ~800, 5
+  preset: default         # default: ~2000 active points, 7 keyframes at 640x480; embedded: ~800,
+                          # 5 at 320x240 (half resolution)
   active_points: 0        # 0: the preset's
   keyframes: 0            # sliding-window size (2..8), 0: the preset's
   candidates: 0           # candidate points selected per keyframe, 0: the preset's
   max_frames: 200000      # trajectory records kept (the memory bound of trajectory.txt)
+  downscale: -1           # 0: full resolution, 1: half (pyramid level 1); -1: the preset's
+                          # (default 0, embedded 1 when the half is at least 160x120)
 
 player:
   realtime: false         # pace dataset playback at the recorded frame rate (drops instead of lagging)

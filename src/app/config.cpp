@@ -273,6 +273,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.integer("keyframes", 0, 8, &cfg.slam.keyframes);
     s.integer("candidates", 0, 20000, &cfg.slam.candidates);
     s.integer("max_frames", 1, 100000000, &cfg.slam.max_frames);
+    s.integer("downscale", -1, 1, &cfg.slam.downscale);
     s.rejectUnknown();
   }
   {

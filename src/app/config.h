@@ -74,6 +74,7 @@ struct AppConfig {
     int keyframes = 0;               // window size, 0: the preset's
     int candidates = 0;              // candidate points selected per keyframe, 0: the preset's
     int max_frames = 200000;         // trajectory records kept (memory bound)
+    int downscale = -1;              // 0 full resolution, 1 half; -1: the preset's
   } slam;
   struct Player {
     bool realtime = false;

@@ -105,7 +105,24 @@ Result<pipeline::PhotometricConfig> photometricConfig(PhotometricMode mode, io::
   return pc;
 }
 
-// The odometry's settings from the config's slam section and its preset.
+// The odometry's resolution: full, or half (pyramid level 1) for the embedded preset when the
+// half is large enough and the frame size even.
+int slamDownscale(const AppConfig& cfg, int width, int height) {
+  const int d =
+      cfg.slam.downscale >= 0 ? cfg.slam.downscale : (cfg.slam.preset == "embedded" ? 1 : 0);
+  if (d == 1 && (width / 2 < 160 || height / 2 < 120 || width % 2 != 0 || height % 2 != 0 ||
+                 cfg.pipeline.pyramid_levels < 2)) {
+    spdlog::warn(
+        "slam: {}x{} is not halved (needs an even size of at least 320x240 and 2 "
+        "pyramid levels): the odometry runs at full resolution",
+        width, height);
+    return 0;
+  }
+  return d;
+}
+
+// The odometry's settings from the config's slam section and its preset, at the resolution it
+// runs at (width x height: after the downscale).
 direct::OdometryConfig odometryConfig(const AppConfig& cfg, int width, int height) {
   direct::OdometryConfig oc;
   oc.levels = cfg.pipeline.pyramid_levels;
@@ -113,8 +130,10 @@ direct::OdometryConfig odometryConfig(const AppConfig& cfg, int width, int heigh
   oc.active_points = embedded ? 800 : 2000;
   oc.window.max_keyframes = embedded ? 5 : 7;
   oc.selector.target = embedded ? 1000 : 2000;
-  // Sizes are for 640x480; other resolutions scale with the pixel count.
-  const double px = static_cast<double>(width) * height / (640.0 * 480.0);
+  // Sizes are for 640x480 (default) or 320x240 (embedded, half of it); other resolutions scale
+  // with the pixel count.
+  const double ref = embedded ? 320.0 * 240.0 : 640.0 * 480.0;
+  const double px = static_cast<double>(width) * height / ref;
   oc.active_points = std::max(100, static_cast<int>(oc.active_points * px));
   oc.selector.target = std::max(100, static_cast<int>(oc.selector.target * px));
   if (cfg.slam.active_points > 0) {
@@ -396,6 +415,7 @@ int runCommand(const RunOptions& options) {
   // The SLAM: a pinhole camera (the sim's and TUM monoVO's rectified ones). A distorted model
   // is used through its pinhole part: geometric rectification is not in the pipeline yet.
   pipeline::OdometryStage odometry;
+  int odometry_downscale = 0;
   if (slam) {
     const CameraSpec& cam = ds.camera();
     if (cam.params.size() < 4) {
@@ -409,10 +429,13 @@ int runCommand(const RunOptions& options) {
           ds.path(), toString(cam.model));
     }
     pipeline::OdometryStageConfig oc;
-    oc.odometry = odometryConfig(*cfg, ds.width(), ds.height());
+    odometry_downscale = slamDownscale(*cfg, ds.width(), ds.height());
+    oc.downscale = odometry_downscale;
+    oc.odometry = odometryConfig(*cfg, ds.width() >> oc.downscale, ds.height() >> oc.downscale);
     oc.camera = {cam.params[0], cam.params[1], cam.params[2], cam.params[3]};
     oc.width = ds.width();
     oc.height = ds.height();
+    oc.max_tracks = pool_cfg.max_tracks;
     oc.trusted_calibration = photometric_mode == "file" && cfg->calibration.normalize_exposure;
     oc.photometric = online ? &photometric : nullptr;
     if (auto r = odometry.configure(oc, &frontend); !r) {
@@ -567,6 +590,8 @@ int runCommand(const RunOptions& options) {
     j["map_points"] = od.mapPoints().size();
     j["slam"] = {{"enabled", true},
                  {"preset", cfg->slam.preset},
+                 {"resolution", fmt::format("{}x{}", ds.width() >> odometry_downscale,
+                                            ds.height() >> odometry_downscale)},
                  {"state", direct::toString(od.state())},
                  {"initializing_frames", c.initializing},
                  {"initialized_at_frame",

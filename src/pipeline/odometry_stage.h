@@ -18,6 +18,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <vector>
 
 #include "core/error.h"
 #include "pipeline/frontend_stage.h"
@@ -38,6 +39,11 @@ struct OdometryStageConfig {
   // The stage that corrected the frames, configured with keep_history: the window is
   // re-corrected when the tables change. nullptr: it is not (tables that never change).
   PhotometricStage* photometric = nullptr;
+  // 1: the odometry runs at half resolution, on the frames' pyramid level 1 (the embedded
+  // preset; width and height must be even and the pool's pyramid must have a level 1); camera,
+  // width and height above are the full resolution's. 0: full resolution.
+  int downscale = 0;
+  std::uint32_t max_tracks = 4096;  // ORB tracks per frame (scaled copies at half resolution)
 };
 
 class OdometryStage final : public Stage {
@@ -61,7 +67,9 @@ class OdometryStage final : public Stage {
   const FrontEndStage* frontend_ = nullptr;
   direct::Odometry odometry_;
   std::atomic<bool> tracks_wanted_{true};
-  std::uint64_t version_ = 0;  // tables of the last frame
+  std::uint64_t version_ = 0;                 // tables of the last frame
+  PyramidF32 half_;                           // downscale 1: level 1 of the frame and below
+  std::vector<features::TrackPoint> tracks_;  // downscale 1: tracks in half-resolution pixels
 };
 
 }  // namespace lumaslam::pipeline

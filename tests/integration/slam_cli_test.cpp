@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -43,18 +44,24 @@ int poseLines(const fs::path& p) {
 
 class SlamCli : public lumaslam::testing::CliTest {
  protected:
-  fs::path sim(const std::string& preset, int seed, int frames) {
+  fs::path sim(const std::string& preset, int seed, int frames, int width = 320) {
     fs::path seq = dir_ / (preset + std::to_string(seed));
     const Outcome o = run({"sim", "--preset", preset, "--seed", std::to_string(seed), "--frames",
-                           std::to_string(frames), "--width", "320", "--height", "240", "--out",
-                           seq.string(), "-q"});
+                           std::to_string(frames), "--width", std::to_string(width), "--height",
+                           std::to_string(width * 3 / 4), "--out", seq.string(), "-q"});
     EXPECT_EQ(o.exit_code, 0) << o.err;
     return seq;
   }
   // Runs the SLAM and scores it; returns eval's JSON (ATE in "ate").
-  json slam(const fs::path& seq, const std::string& mode, const fs::path& out) {
-    Outcome o = run({"run", "--source", "dataset:" + seq.string(), "--photometric", mode, "--out",
-                     out.string(), "-q"});
+  json slam(const fs::path& seq, const std::string& mode, const fs::path& out,
+            const std::string& config = "") {
+    std::vector<std::string> args = {"run",           "--source", "dataset:" + seq.string(),
+                                     "--photometric", mode,       "--out",
+                                     out.string(),    "-q"};
+    if (!config.empty()) {
+      args.insert(args.end(), {"--config", config});
+    }
+    Outcome o = run(args);
     EXPECT_EQ(o.exit_code, 0) << o.err;
     o = run({"eval", "--gt", seq.string(), "--est", (out / "trajectory.txt").string(), "--align",
              "sim3", "--json", (out / "eval.json").string()});
@@ -134,6 +141,28 @@ TEST_F(SlamCliAccuracy, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrame
   EXPECT_LT(e_online, 0.25 * e_off);
   const json stats = readJson(dir_ / "online" / "stats.json");
   EXPECT_GT(stats["slam"]["recorrections"].get<int>(), 0);
+}
+
+// The embedded preset runs the odometry at half resolution (pyramid level 1 of the 640x480
+// frames: 320x240), with 800 points and 5 keyframes there.
+TEST_F(SlamCliAccuracy, EmbeddedPresetTracksAtHalfResolution) {
+  const fs::path seq = sim("const", 1, 150, 640);
+  std::ofstream(dir_ / "embedded.yaml") << "slam:\n  preset: embedded\n";
+  const fs::path out = dir_ / "embedded";
+  const json e = slam(seq, "file", out, (dir_ / "embedded.yaml").string());
+  const json s = readJson(out / "stats.json");
+  EXPECT_EQ(s["slam"]["resolution"], "320x240");
+  EXPECT_EQ(s["slam"]["preset"], "embedded");
+  EXPECT_EQ(s["lost"], 0);
+  EXPECT_EQ(
+      s["tracked"].get<std::uint64_t>() + s["slam"]["initializing_frames"].get<std::uint64_t>(),
+      150U);
+  const json& alloc = s["heap_allocations_after_warmup"];
+  if (alloc["counting_available"].get<bool>()) {  // not in sanitizer builds
+    EXPECT_EQ(alloc["per_frame_path"], 0) << alloc.dump();
+  }
+  // Measured 0.14 % (the default preset at full resolution: 0.06 % on the whole 300 frames).
+  EXPECT_LT(e["ate"]["rmse_rel_path_pct"].get<double>(), 0.4) << e["ate"].dump();
 }
 
 }  // namespace

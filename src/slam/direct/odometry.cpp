@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <utility>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -47,10 +48,11 @@ const char* toString(OdometryState s) {
 Result<void> Odometry::configure(const OdometryConfig& config, const Pinhole& camera, int width,
                                  int height) {
   if (config.active_points < 1 || config.max_frames < 1 || config.max_keyframes < 2 ||
-      config.max_map_points < 0 || config.init_min_tracks < 8 || config.max_lost_frames < 1) {
+      config.max_map_points < 0 || config.init_min_tracks < 8 || config.max_lost_frames < 1 ||
+      config.raw_downscale < 0 || config.raw_downscale > 1) {
     return usageError(
         "odometry: active_points, max_frames, max_keyframes, init_min_tracks (>= 8) and "
-        "max_lost_frames must be positive");
+        "max_lost_frames must be positive, raw_downscale 0 or 1");
   }
   config_ = config;
   camera_ = camera;
@@ -87,8 +89,13 @@ Result<void> Odometry::configure(const OdometryConfig& config, const Pinhole& ca
   init_buffer_start_ = 0;
   init_pyramid_.allocate(width, height, config.levels);
   recorrect_pyramid_.allocate(width, height, config.levels);
+  const int raw_w = width << config.raw_downscale;
+  const int raw_h = height << config.raw_downscale;
   for (auto& r : slot_raw_) {
-    r.resize(width, height);
+    r.resize(raw_w, raw_h);
+  }
+  if (config.raw_downscale > 0) {
+    recorrect_full_.allocate(raw_w, raw_h, 2);
   }
   init_gp_.allocate(width, height, config.levels);
   const auto cand = static_cast<std::size_t>(config.selector.target) * 2;
@@ -148,7 +155,9 @@ void Odometry::stampSlot(int slot) {
 }
 
 void Odometry::setRawFrame(ImageView<const std::uint8_t> raw, float exposure_scale) {
-  frame_has_raw_ = raw.width() == width_ && raw.height() == height_;
+  frame_has_raw_ = raw.width() == slot_raw_[0].width() && raw.height() == slot_raw_[0].height() &&
+                   (raw.width() >> config_.raw_downscale) == width_ &&
+                   (raw.height() >> config_.raw_downscale) == height_;
   frame_raw_ = raw;
   frame_scale_ = exposure_scale;
 }
@@ -160,8 +169,14 @@ int Odometry::recorrect(const photometric::CorrectionTables& tables, bool calibr
     if (!slot_has_raw_[ss]) {
       continue;
     }
-    photometric::rectify(slot_raw_[ss].view(), tables, slot_scale_[ss],
-                         recorrect_pyramid_.level(0));
+    if (config_.raw_downscale == 0) {
+      photometric::rectify(slot_raw_[ss].view(), tables, slot_scale_[ss],
+                           recorrect_pyramid_.level(0));
+    } else {
+      photometric::rectify(slot_raw_[ss].view(), tables, slot_scale_[ss], recorrect_full_.level(0));
+      recorrect_full_.buildFromLevel0();  // level 1: the frame path's half resolution
+      copyPixels(std::as_const(recorrect_full_).level(1), recorrect_pyramid_.level(0));
+    }
     recorrect_pyramid_.buildFromLevel0();
     window_.pyramid(s).build(recorrect_pyramid_);
     window_.refreshHost(s);

@@ -99,6 +99,11 @@ struct OdometryConfig {
   int max_frames = 100000;
   int max_keyframes = 20000;
   int max_map_points = 1000000;
+  // The odometry runs on the frames' pyramid level raw_downscale (0: full resolution, 1: half;
+  // width/height/camera given to configure() are that level's), while setRawFrame() gets the
+  // camera's full-resolution image: re-correction rectifies it and averages 2x2 as the pyramid
+  // does, so a re-corrected keyframe equals what the frame path made of it.
+  int raw_downscale = 0;
 };
 
 enum class OdometryState : std::uint8_t { Initializing = 0, Tracking, Lost };
@@ -259,6 +264,7 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   float frame_scale_ = 1.0F;
   bool frame_has_raw_ = false;
   PyramidF32 recorrect_pyramid_;
+  PyramidF32 recorrect_full_;  // raw_downscale 1: the full-resolution rectified image, halved
 
   DirectTracker tracker_;
   Window window_;
