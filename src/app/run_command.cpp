@@ -325,9 +325,24 @@ int runCommand(const RunOptions& options) {
   }
   pc->normalize_exposure = cfg->calibration.normalize_exposure;
   const bool online = photometric_mode == "online";
+  // The SLAM needs room for its pyramid, ORB cells and point pattern; below this it is off (the
+  // pipeline still runs: photometric correction, calibration, stats).
+  constexpr int kSlamMinWidth = 160;
+  constexpr int kSlamMinHeight = 120;
+  std::string slam_off_reason;
+  if (!cfg->slam.enabled) {
+    slam_off_reason = "disabled by slam.enabled";
+  } else if (ds.width() < kSlamMinWidth || ds.height() < kSlamMinHeight) {
+    slam_off_reason = fmt::format("{}x{} is too small for the SLAM (needs at least {}x{})",
+                                  ds.width(), ds.height(), kSlamMinWidth, kSlamMinHeight);
+    spdlog::warn("{}: {}; running the pipeline without it", ds.path(), slam_off_reason);
+  }
+  const bool slam = slam_off_reason.empty();
   // The inline calibration changes the tables while the SLAM keeps keyframes corrected with
-  // older ones: it re-corrects them with the tables the photometric stage keeps for it.
-  pc->keep_history = online && cfg->slam.enabled;
+  // older ones: it re-corrects them with the tables the photometric stage keeps for it. Only
+  // when the SLAM runs: the stage holds back a swap until the odometry released an old version,
+  // so a history nobody releases would stop the swaps after four versions.
+  pc->keep_history = online && slam;
   const std::string calib_dir = (std::filesystem::path(options.out_dir) / "photometric").string();
 
   // Everything the frame path uses is allocated here, before the first frame.
@@ -388,19 +403,6 @@ int runCommand(const RunOptions& options) {
   pipeline::FrontEndConfig fe;
   fe.width = ds.width();
   fe.height = ds.height();
-  // The SLAM needs room for its pyramid, ORB cells and point pattern; below this it is off (the
-  // pipeline still runs: photometric correction, calibration, stats).
-  constexpr int kSlamMinWidth = 160;
-  constexpr int kSlamMinHeight = 120;
-  std::string slam_off_reason;
-  if (!cfg->slam.enabled) {
-    slam_off_reason = "disabled by slam.enabled";
-  } else if (ds.width() < kSlamMinWidth || ds.height() < kSlamMinHeight) {
-    slam_off_reason = fmt::format("{}x{} is too small for the SLAM (needs at least {}x{})",
-                                  ds.width(), ds.height(), kSlamMinWidth, kSlamMinHeight);
-    spdlog::warn("{}: {}; running the pipeline without it", ds.path(), slam_off_reason);
-  }
-  const bool slam = slam_off_reason.empty();
   if (online || cfg->features.always || slam) {
     features::TrackerConfig tc;
     tc.orb.max_features = cfg->calibration.max_features;
