@@ -155,9 +155,8 @@ void Odometry::stampSlot(int slot) {
 }
 
 void Odometry::setRawFrame(ImageView<const std::uint8_t> raw, float exposure_scale) {
-  frame_has_raw_ = raw.width() == slot_raw_[0].width() && raw.height() == slot_raw_[0].height() &&
-                   (raw.width() >> config_.raw_downscale) == width_ &&
-                   (raw.height() >> config_.raw_downscale) == height_;
+  // The keyframe stores are sized at the raw resolution (width_, height_ << raw_downscale).
+  frame_has_raw_ = raw.width() == slot_raw_[0].width() && raw.height() == slot_raw_[0].height();
   frame_raw_ = raw;
   frame_scale_ = exposure_scale;
 }
