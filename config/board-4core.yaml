@@ -13,3 +13,4 @@ threads:
   source:      { cpu: 1, policy: fifo, priority: 45, stack_kib: 256 }
   photometric: { cpu: 2, policy: fifo, priority: 40, stack_kib: 256 }
   tracking:    { cpu: 3, policy: fifo, priority: 35, stack_kib: 1024 }
+  mapping:     { cpu: 2, policy: other, priority: 0, stack_kib: 4096 }  # beside the light photometric

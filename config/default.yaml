@@ -7,7 +7,8 @@
 #                             # v4l2:/dev/videoN, libcamera:ID); a service's config names its camera
 
 pipeline:
-  pool_slots: 32          # frame slots allocated at start-up (the memory bound of the frame path)
+  pool_slots: 40          # frame slots allocated at start-up (the memory bound of the frame path;
+                          # 4 x ring_capacity + 5 keeps every ring of the 4 stages fillable)
   ring_capacity: 8        # entries per inter-stage ring, a power of two; a full ring drops its oldest frame
   pyramid_levels: 5       # image pyramid levels per frame
   warmup_frames: 30       # frames after which the per-frame path must not allocate (counted in stats.json)
@@ -21,6 +22,7 @@ threads:
   source:      { cpu: -1, policy: fifo, priority: 45, stack_kib: 256 }
   photometric: { cpu: -1, policy: fifo, priority: 40, stack_kib: 256 }
   tracking:    { cpu: -1, policy: fifo, priority: 35, stack_kib: 1024 }
+  mapping:     { cpu: -1, policy: other, priority: 0, stack_kib: 4096 }  # throughput, not latency
   calibration: { cpu: -1, policy: other, priority: 0, stack_kib: 1024 }  # off the frame path
 
 # Photometric correction (DESIGN.md §4; docs/CALIBRATION.md): I' = g[M] * invV(x) / e.
@@ -59,6 +61,15 @@ slam:
   max_frames: 200000      # trajectory records kept (the memory bound of trajectory.txt)
   downscale: -1           # 0: full resolution, 1: half (pyramid level 1); -1: the preset's
                           # (default 0, embedded 1 when the half is at least 160x120)
+  mapping: auto           # the mapping thread: async (tracking never waits for it), sync
+                          # (tracking waits for the previous frame's mapping: deterministic, for
+                          # datasets replayed as fast as possible; not with player.realtime), or
+                          # auto: sync for such a replay, async at a camera's pace
+  max_backlog: 2          # async, real time: frames behind beyond which the mapping only
+                          # records frames that are not keyframes (no tracing into them)
+  max_lead: 2             # async, dataset replayed as fast as possible: frames the tracking may
+                          # run ahead of the mapping before it waits (a camera's pace allows
+                          # about this many during a keyframe's optimisation)
 
 player:
   realtime: false         # pace dataset playback at the recorded frame rate (drops instead of lagging)

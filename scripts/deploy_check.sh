@@ -189,7 +189,8 @@ os.execvp(sys.argv[1], sys.argv[1:])'
   # Real time as the units grant it: LimitRTPRIO=49 + LimitMEMLOCK=infinity (the shipped units),
   # and the capability drop-in (realtime-capabilities.conf.example). Every thread must get
   # SCHED_FIFO and mlockall must succeed.
-  # The pipeline's threads: source, photometric, tracking (ORB front end) and tracking (odometry).
+  # The pipeline's threads: source, photometric, tracking (ORB front end), tracking (odometry) and
+  # mapping (SCHED_OTHER as configured: throughput, not latency): each must get what it asks for.
   rt_check() { # rt_check NAME STATS
     local n all; n=$(grep -c '"fell_back": false' "$2" || true); all=$(grep -c '"fell_back"' "$2" || true)
     if [[ $n -ne $all || $n -lt 4 ]] || ! grep -q '"locked": true' "$2"; then

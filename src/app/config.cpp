@@ -229,6 +229,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     readThread(s.child("source"), &cfg.threads.source);
     readThread(s.child("photometric"), &cfg.threads.photometric);
     readThread(s.child("tracking"), &cfg.threads.tracking);
+    readThread(s.child("mapping"), &cfg.threads.mapping);
     readThread(s.child("calibration"), &cfg.threads.calibration);
     s.rejectUnknown();
   }
@@ -274,6 +275,10 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.integer("candidates", 0, 20000, &cfg.slam.candidates);
     s.integer("max_frames", 1, 100000000, &cfg.slam.max_frames);
     s.integer("downscale", -1, 1, &cfg.slam.downscale);
+    s.choice<std::string>("mapping", {{"auto", "auto"}, {"async", "async"}, {"sync", "sync"}},
+                          &cfg.slam.mapping);
+    s.integer("max_backlog", 0, 1000, &cfg.slam.max_backlog);
+    s.integer("max_lead", 0, 1000, &cfg.slam.max_lead);
     s.rejectUnknown();
   }
   {

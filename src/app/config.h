@@ -41,6 +41,7 @@ struct AppConfig {
     ThreadConfig source;
     ThreadConfig photometric;
     ThreadConfig tracking;
+    ThreadConfig mapping;
     ThreadConfig calibration;
   } threads;
   PhotometricMode photometric_mode = PhotometricMode::Auto;
@@ -75,6 +76,12 @@ struct AppConfig {
     int candidates = 0;              // candidate points selected per keyframe, 0: the preset's
     int max_frames = 200000;         // trajectory records kept (memory bound)
     int downscale = -1;              // 0 full resolution, 1 half; -1: the preset's
+    // The mapping on its own thread: async (tracking never waits) or sync (tracking waits for
+    // the previous frame's mapping: deterministic; datasets replayed as fast as possible only);
+    // auto: sync for such a replay, async at a camera's pace.
+    std::string mapping = "auto";
+    int max_backlog = 2;  // async, real time: frames behind beyond which tracing is skipped
+    int max_lead = 2;     // async, replay: frames the tracking may run ahead of the mapping
   } slam;
   struct Player {
     bool realtime = false;

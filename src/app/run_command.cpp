@@ -413,11 +413,20 @@ int runCommand(const RunOptions& options) {
   if (auto r = frontend.configure(fe, online ? &calibration : nullptr); !r) {
     return fail(r.error());
   }
+  if (online && icc_lossless) {
+    // A replay as fast as possible: new tables are applied at a frame fixed by the frame they
+    // were computed after, not by thread timing (PhotometricStage::setReplayGate).
+    photometric.setReplayGate(
+        &calibration,
+        std::min<std::uint64_t>(4, static_cast<std::uint64_t>(cfg->pipeline.ring_capacity)));
+  }
   std::vector<pipeline::Stage*> stages{&photometric, &frontend};
   // The SLAM: a pinhole camera (the sim's and TUM monoVO's rectified ones). A distorted model
   // is used through its pinhole part: geometric rectification is not in the pipeline yet.
-  pipeline::OdometryStage odometry;
+  pipeline::MappingStage odometry;
+  pipeline::TrackingStage tracking;
   int odometry_downscale = 0;
+  bool sync_mapping = false;
   if (slam) {
     const CameraSpec& cam = ds.camera();
     if (cam.params.size() < 4) {
@@ -440,9 +449,30 @@ int runCommand(const RunOptions& options) {
     oc.max_tracks = pool_cfg.max_tracks;
     oc.trusted_calibration = photometric_mode == "file" && cfg->calibration.normalize_exposure;
     oc.photometric = online ? &photometric : nullptr;
+    // auto: a replay as fast as possible is deterministic (sync); at a camera's pace the
+    // tracking must never wait for the mapping (async).
+    sync_mapping =
+        cfg->slam.mapping == "sync" || (cfg->slam.mapping == "auto" && !cfg->player.realtime);
+    oc.mode = sync_mapping ? pipeline::MappingMode::Sync : pipeline::MappingMode::Async;
+    // Skipping only makes sense when frames come at the camera's pace: replayed as fast as
+    // possible, the rings hold the tracking back instead (WaitForSpace), and skipping would
+    // starve the mapping for nothing.
+    oc.max_backlog = cfg->player.realtime ? cfg->slam.max_backlog : 0;
+    // A camera never waits (DropOldest); a replay as fast as possible keeps the tracking within
+    // max_lead frames of the mapping, as a camera's pace would.
+    oc.max_lead = cfg->player.realtime ? -1 : cfg->slam.max_lead;
+    if (oc.mode == pipeline::MappingMode::Sync && cfg->player.realtime) {
+      return fail(usageError("slam.mapping: sync needs frames that are never dropped between the "
+                             "stages: not with --realtime / player.realtime (use async)")
+                      .value());
+    }
     if (auto r = odometry.configure(oc, &frontend); !r) {
       return fail(r.error());
     }
+    if (auto r = tracking.configure(&odometry); !r) {
+      return fail(r.error());
+    }
+    stages.push_back(&tracking);
     stages.push_back(&odometry);
     // Without the calibration or features.track: always, ORB tracks are only needed to
     // initialise.
@@ -464,6 +494,7 @@ int runCommand(const RunOptions& options) {
   rc.threads.set(threadSpec("source", cfg->threads.source));
   rc.threads.set(threadSpec("photometric", cfg->threads.photometric));
   rc.threads.set(threadSpec("tracking", cfg->threads.tracking));
+  rc.threads.set(threadSpec("mapping", cfg->threads.mapping));
   rc.warmup_frames = static_cast<std::uint64_t>(cfg->pipeline.warmup_frames);
   rc.max_frames = static_cast<std::uint64_t>(cfg->player.max_frames);
   auto runner = pipeline::Runner::create(**pool, player, stages, rc);
@@ -590,31 +621,47 @@ int runCommand(const RunOptions& options) {
     j["loop_closures"] = 0;
     j["keyframes"] = c.keyframes;
     j["map_points"] = od.mapPoints().size();
-    j["slam"] = {{"enabled", true},
-                 {"preset", cfg->slam.preset},
-                 {"resolution", fmt::format("{}x{}", ds.width() >> odometry_downscale,
-                                            ds.height() >> odometry_downscale)},
-                 {"state", direct::toString(od.state())},
-                 {"initializing_frames", c.initializing},
-                 {"initialized_at_frame",
-                  c.initialized_at_frame >= 0 ? json(c.initialized_at_frame) : json(nullptr)},
-                 {"init_attempts", c.init_attempts},
-                 {"init_frames_tracked_afterwards", c.init_frames_tracked},
-                 {"reinitializations", c.reinitializations},
-                 {"recorrections", c.recorrections},
-                 {"table_swaps_deferred", photometric.deferredSwaps()},
-                 {"activated_points", c.activated},
-                 {"active_points", od.activePoints()},
-                 {"window_optimizations", c.optimizations},
-                 {"last_window_rmse", c.last_rmse},
-                 {"map_points_dropped", c.map_points_dropped},
-                 {"time_s",
-                  {{"track", static_cast<double>(od.timing().track_ns) * 1e-9},
-                   {"trace", static_cast<double>(od.timing().trace_ns) * 1e-9},
-                   {"keyframe", static_cast<double>(od.timing().keyframe_ns) * 1e-9},
-                   {"keyframe_marginalize", static_cast<double>(od.timing().marginalize_ns) * 1e-9},
-                   {"keyframe_activate", static_cast<double>(od.timing().activate_ns) * 1e-9},
-                   {"keyframe_optimize", static_cast<double>(od.timing().optimize_ns) * 1e-9}}}};
+    j["slam"] = {
+        {"enabled", true},
+        {"preset", cfg->slam.preset},
+        {"resolution",
+         fmt::format("{}x{}", ds.width() >> odometry_downscale, ds.height() >> odometry_downscale)},
+        {"state", direct::toString(od.state())},
+        {"initializing_frames", c.initializing},
+        {"initialized_at_frame",
+         c.initialized_at_frame >= 0 ? json(c.initialized_at_frame) : json(nullptr)},
+        {"init_attempts", c.init_attempts},
+        {"init_frames_tracked_afterwards", c.init_frames_tracked},
+        {"reinitializations", c.reinitializations},
+        {"recorrections", c.recorrections},
+        {"mapping",
+         {{"mode", sync_mapping ? "sync" : "async"},
+          {"configured", cfg->slam.mapping},
+          {"max_lead", odometry.config().max_lead},
+          {"max_backlog", odometry.config().max_backlog},
+          {"references_published", odometry.referencesPublished()},
+          {"references_adopted", tracking.tracker().counters().adopted},
+          {"references_carried_over", tracking.tracker().counters().carried_over},
+          {"references_recorrected_by_tracking", tracking.tracker().counters().recorrected},
+          {"frames_tracked_by_mapping", c.tracked_by_mapping},
+          {"keyframes_declined", c.keyframes_declined},
+          {"traces_skipped", c.traces_skipped},
+          {"tracking_waited_s", static_cast<double>(tracking.waitedNs()) * 1e-9}}},
+        {"table_swaps_deferred", photometric.deferredSwaps()},
+        {"activated_points", c.activated},
+        {"active_points", od.activePoints()},
+        {"window_optimizations", c.optimizations},
+        {"last_window_rmse", c.last_rmse},
+        {"map_points_dropped", c.map_points_dropped},
+        {"time_s",
+         {{"track",
+           static_cast<double>(od.timing().track_ns + tracking.tracker().counters().track_ns) *
+               1e-9},
+          {"trace", static_cast<double>(od.timing().trace_ns) * 1e-9},
+          {"keyframe", static_cast<double>(od.timing().keyframe_ns) * 1e-9},
+          {"keyframe_marginalize", static_cast<double>(od.timing().marginalize_ns) * 1e-9},
+          {"keyframe_activate", static_cast<double>(od.timing().activate_ns) * 1e-9},
+          {"keyframe_optimize", static_cast<double>(od.timing().optimize_ns) * 1e-9}}}};
     spdlog::info("slam: {} of {} frames tracked, {} lost, {} keyframes, {} map points", c.tracked,
                  c.frames, c.lost, c.keyframes, od.mapPoints().size());
   }

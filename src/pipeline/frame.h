@@ -22,6 +22,7 @@
 
 #include "core/image.h"
 #include "core/pyramid.h"
+#include "slam/direct/frame_track.h"
 #include "slam/features/features.h"
 
 namespace lumaslam::pipeline {
@@ -78,6 +79,9 @@ struct FrameSlot {
   std::vector<features::TrackPoint> tracks;
   std::uint32_t num_tracks = 0;
   bool tracks_valid = false;  // the front end tracked this frame
+  // The direct tracking's result for this frame (the tracking stage writes it, the mapping
+  // stage reads it).
+  direct::FrameTrack track;
 
   // The photometrically corrected full-resolution image (pyramid level 0).
   [[nodiscard]] ImageView<float> image() { return pyramid.level(0); }

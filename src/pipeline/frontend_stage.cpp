@@ -27,6 +27,22 @@ Result<void> FrontEndStage::configure(const FrontEndConfig& config,
 }
 
 StageResult FrontEndStage::process(FrameSlot& slot) {
+  // Whatever happens to the frame here, the calibration's replay gate hears of it after.
+  struct Handled {
+    InlineCalibration* c;
+    std::uint64_t seq;
+    Handled(InlineCalibration* calibration, std::uint64_t sequence)
+        : c(calibration), seq(sequence) {}
+    Handled(const Handled&) = delete;
+    Handled& operator=(const Handled&) = delete;
+    Handled(Handled&&) = delete;
+    Handled& operator=(Handled&&) = delete;
+    ~Handled() {
+      if (c != nullptr) {
+        c->frameHandled(seq);
+      }
+    }
+  } const handled{calibration_, slot.meta.sequence};
   if (slot.pyramid.levels() == 0) {
     return StageResult::Error;
   }

@@ -55,6 +55,14 @@ void InlineCalibration::publish(std::uint32_t flags) {
   }
   t.flags = flags;
   t.version = ++version_;
+  if (config_.lossless && thread_.joinable()) {
+    // The replay gate: one publication in flight at a time, stamped with its frame (the stage
+    // takes it at that frame + its delay; at the end of a run nobody may take it: stop()).
+    while (stage_->corrections().pending() && !stop_.load(std::memory_order_acquire)) {
+      std::this_thread::sleep_for(std::chrono::microseconds(100));
+    }
+  }
+  stage_->setPublishedAfter(consuming_);
   stage_->corrections().publish();
   published_.fetch_add(1, std::memory_order_relaxed);
 }
@@ -115,9 +123,19 @@ void InlineCalibration::commitFrame() {
   }
 }
 
+bool InlineCalibration::replayedUpTo(std::uint64_t s) const {
+  if (handled_.load(std::memory_order_acquire) < s + 1) {
+    return false;
+  }
+  // Every frame up to s was offered (or not) before handled_ moved past it: consumed when the
+  // calibrator has passed s or has consumed all that was offered.
+  return consumed_up_to_.load(std::memory_order_acquire) >= s + 1 ||
+         processed_.load(std::memory_order_acquire) == offered_.load(std::memory_order_acquire);
+}
+
 void InlineCalibration::consume(photometric::CalibrationFrame& frame) {
+  consuming_ = frame.sequence;
   const photometric::CalibratorUpdate u = calibrator_.process(frame);
-  processed_.fetch_add(1, std::memory_order_relaxed);
   const photometric::CalibrationState s = calibrator_.state();
   state_.store(static_cast<int>(s), std::memory_order_relaxed);
   if (u.validated) {
@@ -139,6 +157,8 @@ void InlineCalibration::consume(photometric::CalibrationFrame& frame) {
              config_.publish_estimates) {
     publish(photometric::CorrectionEstimate);
   }
+  consumed_up_to_.store(frame.sequence + 1, std::memory_order_release);
+  processed_.fetch_add(1, std::memory_order_release);  // after publish(): the replay gate
 }
 
 void InlineCalibration::loop() {

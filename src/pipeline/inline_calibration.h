@@ -63,14 +63,14 @@ struct CalibrationSnapshot {
   std::uint64_t reopened = 0;
 };
 
-class InlineCalibration {
+class InlineCalibration final : public ReplayGate {
  public:
   InlineCalibration() = default;
   InlineCalibration(const InlineCalibration&) = delete;
   InlineCalibration& operator=(const InlineCalibration&) = delete;
   InlineCalibration(InlineCalibration&&) = delete;
   InlineCalibration& operator=(InlineCalibration&&) = delete;
-  ~InlineCalibration();
+  ~InlineCalibration() override;
 
   // Allocates the records and the calibrator; `stage` receives the tables (must outlive this).
   Result<void> configure(const InlineCalibrationConfig& config,
@@ -88,6 +88,15 @@ class InlineCalibration {
   // Producer side (tracking thread): a record to fill, or nullptr (frame not offered).
   photometric::CalibrationFrame* beginFrame();
   void commitFrame();
+  // Producer side: frame `sequence` has been through the front end (offered or not; every
+  // frame, for the replay gate).
+  void frameHandled(std::uint64_t sequence) {
+    handled_.store(sequence + 1, std::memory_order_release);
+  }
+  // The replay gate (PhotometricStage::setReplayGate): every frame up to s handled by the front
+  // end and every frame offered up to it consumed. Lossless threaded mode only: there publish()
+  // also waits until the stage has taken the previous tables.
+  [[nodiscard]] bool replayedUpTo(std::uint64_t s) const override;
 
   [[nodiscard]] CalibrationSnapshot snapshot() const;
   // Liveness for the watchdog: bumps on every loop iteration of the calibration thread.
@@ -124,6 +133,9 @@ class InlineCalibration {
   std::atomic<std::uint64_t> dropped_oldest_{0};
   std::atomic<std::uint64_t> skipped_{0};
   std::atomic<std::uint64_t> published_{0};
+  std::atomic<std::uint64_t> handled_{0};  // sequence + 1 of the last frame the front end handled
+  std::atomic<std::uint64_t> consumed_up_to_{0};  // sequence + 1 of the last frame consumed
+  std::uint64_t consuming_ = 0;                   // calibration thread: the frame in consume()
   std::atomic<int> state_{0};
   std::atomic<std::int64_t> validated_at_{-1};
   std::atomic<std::uint64_t> reopened_{0};

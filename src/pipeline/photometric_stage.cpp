@@ -1,7 +1,9 @@
 #include "pipeline/photometric_stage.h"
 
 #include <algorithm>
+#include <chrono>
 #include <string>
+#include <thread>
 #include <utility>
 
 #include "pipeline/frame.h"
@@ -91,7 +93,20 @@ StageResult PhotometricStage::process(FrameSlot& slot) {
   if (slot.raw.width() != width_ || slot.raw.height() != height_ || slot.pyramid.levels() == 0) {
     return StageResult::Error;
   }
-  if (!keep_history_) {
+  bool due = true;
+  if (gate_ != nullptr && slot.meta.sequence >= gate_delay_) {
+    const std::uint64_t t = slot.meta.sequence - gate_delay_;
+    // Replays only: wait for the calibration to have seen frame t (or for tables that are due
+    // now, which the calibration waits for before it publishes the next).
+    while (!gate_->replayedUpTo(t) &&
+           !(tables_.pending() && published_after_.load(std::memory_order_relaxed) <= t)) {
+      std::this_thread::sleep_for(std::chrono::microseconds(50));
+    }
+    due = published_after_.load(std::memory_order_relaxed) <= t;
+  }
+  if (!due) {
+    // Published after a frame later than t: applied at its own frame + delay.
+  } else if (!keep_history_) {
     if (tables_.acquire()) {
       ++swaps_;
     }

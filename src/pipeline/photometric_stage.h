@@ -22,8 +22,16 @@
 // keeps correcting with the tables it has and switches a frame later (never blocks).
 //
 // Thread-safety: configure() and process() on the photometric thread (or before start);
-// corrections().back()/publish() from one writer thread; tablesFor() and releaseTablesUpTo()
-// from one consumer thread (a later stage).
+// corrections().back()/publish() from one writer thread; tablesFor() from later stages (the
+// tracking and the mapping), releaseTablesUpTo() from the last of them (the mapping).
+//
+// Replay gate (a dataset replayed as fast as possible, tables from the inline calibration): when
+// new tables are applied must not depend on thread timing, or the same replay gives another
+// trajectory each time. With setReplayGate(), the writer stamps each publication with the frame
+// it followed (setPublishedAfter(F), and publishes only once the previous one was taken), and
+// process() of frame s first waits until the gate says every frame up to s - delay has been
+// through the calibration, then takes tables only if F <= s - delay: tables computed after
+// frame F are applied from frame F + delay on, whatever the threads did.
 
 #include <array>
 #include <atomic>
@@ -51,6 +59,20 @@ struct PhotometricConfig {
   bool keep_history = false;
 };
 
+// Whether the calibration has seen every frame up to a sequence (the replay gate).
+class ReplayGate {
+ public:
+  ReplayGate() = default;
+  ReplayGate(const ReplayGate&) = delete;
+  ReplayGate& operator=(const ReplayGate&) = delete;
+  ReplayGate(ReplayGate&&) = delete;
+  ReplayGate& operator=(ReplayGate&&) = delete;
+  virtual ~ReplayGate() = default;
+  // Thread-safe: every frame with sequence <= s has been offered to and processed by the
+  // calibration (or not offered), and its tables, if any, published.
+  [[nodiscard]] virtual bool replayedUpTo(std::uint64_t s) const = 0;
+};
+
 class PhotometricStage final : public Stage {
  public:
   PhotometricStage() = default;
@@ -65,6 +87,16 @@ class PhotometricStage final : public Stage {
 
   // Writer side for the calibration thread (tables reserved at the frame size).
   TripleBuffer<photometric::CorrectionTables>& corrections() { return tables_; }
+  // Writer side, before publish(): the frame the tables follow (the replay gate).
+  void setPublishedAfter(std::uint64_t frame) {
+    published_after_.store(frame, std::memory_order_relaxed);
+  }
+  // Replays only (never with a camera: it waits). delay >= 2 and at most the capacity of the
+  // ring to the next stage. Before the threads start.
+  void setReplayGate(const ReplayGate* gate, std::uint64_t delay) {
+    gate_ = gate;
+    gate_delay_ = delay;
+  }
   // Tables the last frame was rectified with (photometric thread, or after join()).
   [[nodiscard]] const photometric::CorrectionTables& current() const { return tables_.front(); }
   // Number of times process() switched to newer tables (photometric thread, or after join()).
@@ -99,6 +131,9 @@ class PhotometricStage final : public Stage {
   std::array<std::atomic<std::uint64_t>, kTableHistory> history_version_{};
   std::size_t history_next_ = 0;
   std::atomic<std::uint64_t> released_{0};
+  const ReplayGate* gate_ = nullptr;
+  std::uint64_t gate_delay_ = 0;
+  std::atomic<std::uint64_t> published_after_{0};
 };
 
 // Builds the coarser pyramid levels from level 0 (the front half of tracking: the direct

@@ -86,6 +86,13 @@ TEST_F(SlamCli, ConstWithTrueCalibrationTracksAndWritesEveryOutput) {
   EXPECT_EQ(poseLines(out / "trajectory.txt"), static_cast<int>(tracked));
   EXPECT_EQ(poseLines(out / "keyframes.txt"), s["keyframes"].get<int>());
   EXPECT_GT(s["keyframes"].get<int>(), 10);
+  // Tracking and mapping on their own threads (a replay: sync by default): both saw every frame.
+  EXPECT_EQ(s["slam"]["mapping"]["mode"], "sync");
+  EXPECT_EQ(s["stages"]["tracking"]["processed"], 150);
+  EXPECT_EQ(s["stages"]["mapping"]["processed"], 150);
+  EXPECT_EQ(s["slam"]["mapping"]["traces_skipped"], 0);  // never when replaying a dataset
+  EXPECT_EQ(s["heap_allocations_after_warmup"]["stages"]["tracking"]["in_process"], 0);
+  EXPECT_EQ(s["heap_allocations_after_warmup"]["stages"]["mapping"]["in_process"], 0);
   // map.ply: a valid header whose vertex count is the map's size.
   const std::string ply = readText(out / "map.ply");
   EXPECT_EQ(ply.rfind("ply\nformat ascii 1.0\n", 0), 0U);
@@ -98,18 +105,29 @@ TEST_F(SlamCli, ConstWithTrueCalibrationTracksAndWritesEveryOutput) {
   EXPECT_NEAR(e["tracked_fraction"].get<double>(), static_cast<double>(tracked) / 150.0, 1e-9);
 }
 
-TEST_F(SlamCli, SynchronousReplayIsDeterministic) {
+// slam.mapping: sync (the tracking waits for the previous frame's mapping): same input, same
+// output, bit for bit, although every stage has its own thread. Not with real-time pacing.
+TEST_F(SlamCli, SynchronousMappingIsDeterministic) {
   const fs::path seq = sim("const", 2, 60);
-  Outcome o = run({"run", "--source", "dataset:" + seq.string(), "--photometric", "file", "--out",
-                   (dir_ / "a").string(), "-q"});
-  ASSERT_EQ(o.exit_code, 0) << o.err;
-  o = run({"run", "--source", "dataset:" + seq.string(), "--photometric", "file", "--out",
-           (dir_ / "b").string(), "-q"});
-  ASSERT_EQ(o.exit_code, 0) << o.err;
+  const fs::path cfg = dir_ / "sync.yaml";
+  std::ofstream(cfg) << "slam: {mapping: sync}\n";
+  for (const char* out : {"a", "b"}) {
+    const Outcome o = run({"run", "--source", "dataset:" + seq.string(), "--photometric", "file",
+                           "--config", cfg.string(), "--out", (dir_ / out).string(), "-q"});
+    ASSERT_EQ(o.exit_code, 0) << o.err;
+  }
   const std::string a = readText(dir_ / "a" / "trajectory.txt");
   EXPECT_GT(poseLines(dir_ / "a" / "trajectory.txt"), 30);
   EXPECT_EQ(a, readText(dir_ / "b" / "trajectory.txt"));
   EXPECT_EQ(readText(dir_ / "a" / "map.ply"), readText(dir_ / "b" / "map.ply"));
+  const json st = readJson(dir_ / "a" / "stats.json");
+  EXPECT_EQ(st["slam"]["mapping"]["mode"], "sync");
+  EXPECT_EQ(st["slam"]["mapping"]["keyframes_declined"], 0);
+  EXPECT_EQ(st["slam"]["mapping"]["frames_tracked_by_mapping"], 0);
+  const Outcome rt = run({"run", "--source", "dataset:" + seq.string(), "--config", cfg.string(),
+                          "--realtime", "--out", (dir_ / "rt").string(), "-q"});
+  EXPECT_EQ(rt.exit_code, 2) << rt.err;
+  EXPECT_NE(rt.err.find("slam.mapping: sync"), std::string::npos) << rt.err;
 }
 
 // The accuracy comparisons run three 300-frame sequences: minutes under ASan, so the sanitizer
@@ -129,7 +147,7 @@ TEST_F(SlamCliAccuracy, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrame
   const double e_off = off["ate"]["rmse_rel_path_pct"].get<double>();
   std::printf("autoexp seed 1 320x240 300 frames: ATE %% of path file %.3f online %.3f off %.3f\n",
               e_file, e_online, e_off);
-  // Measured 0.52 / 0.35 / 15.1 % (raw frames lose track once and re-initialise). The inline
+  // Measured 0.52 / 0.43 / 12.6-15.1 % (raw frames lose track once and re-initialise). The inline
   // calibration does not validate within these 10 s at this size; it publishes 27 estimates, and
   // at each the odometry re-corrects its keyframes with the new tables (without that: 6.8 %).
   // The bar: online within 10 % of the true calibration, clearly better than raw frames.
@@ -141,6 +159,13 @@ TEST_F(SlamCliAccuracy, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrame
   EXPECT_LT(e_online, 0.25 * e_off);
   const json stats = readJson(dir_ / "online" / "stats.json");
   EXPECT_GT(stats["slam"]["recorrections"].get<int>(), 0);
+  // A replay as fast as possible applies each estimate at a frame fixed by the frame it was
+  // computed after (the replay gate), so the online run, three threads and all, repeats bit for
+  // bit (without the gate: 0.4-3.9 % from run to run).
+  const json again = slam(seq, "online", dir_ / "online2");
+  EXPECT_EQ(readText(dir_ / "online" / "trajectory.txt"),
+            readText(dir_ / "online2" / "trajectory.txt"));
+  EXPECT_EQ(again["ate"]["rmse_rel_path_pct"].get<double>(), e_online);
 }
 
 // The embedded preset runs the odometry at half resolution (pyramid level 1 of the 640x480

@@ -4,5 +4,5 @@
 # configure().
 lumaslam_add_library(lumaslam_direct
   SOURCES pixel_selector.cpp gradient_pyramid.cpp direct_tracker.cpp immature_point.cpp
-          marginalization.cpp window.cpp odometry.cpp two_view.cpp
+          marginalization.cpp window.cpp frame_tracker.cpp odometry.cpp two_view.cpp
   DEPS lumaslam_core lumaslam_features lumaslam_photometric spdlog::spdlog)

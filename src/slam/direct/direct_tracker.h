@@ -29,6 +29,7 @@
 
 #include "core/error.h"
 #include "core/se3.h"
+#include "slam/direct/frame_track.h"
 #include "slam/direct/gradient_pyramid.h"
 #include "slam/direct/pattern.h"
 #include "slam/direct/pinhole.h"
@@ -70,17 +71,6 @@ struct AffinePrior {
   AffineBrightness mean;  // pulled towards
   double weight_a = 0.0;  // per residual; 0: free
   double weight_b = 0.0;
-};
-
-struct TrackResult {
-  SE3d T_target_ref;
-  AffineBrightness affine;
-  double rmse = 0.0;  // grey levels, inliers at the finest level
-  float inlier_fraction = 0.0F;
-  int points_used = 0;  // finest level, in view
-  int iterations = 0;   // all levels
-  int hypothesis = -1;  // index of the initial guess that won
-  bool ok = false;      // false: lost
 };
 
 class DirectTracker {

@@ -40,4 +40,10 @@ void GradientPyramid::build(const PyramidF32& pyramid) {
   }
 }
 
+void GradientPyramid::copyFrom(const GradientPyramid& other) {
+  for (int l = 0; l < std::min(levels_, other.levels_); ++l) {
+    copyPixels(other.texels_[l].view(), texels_[l].view());
+  }
+}
+
 }  // namespace lumaslam::direct

@@ -51,6 +51,8 @@ class GradientPyramid {
   void allocate(int width, int height, int levels);
   // From the pyramid's levels (same sizes as allocated; at most levels() of them are used).
   void build(const PyramidF32& pyramid);
+  // The texels of `other` (allocated with the same sizes), without allocating.
+  void copyFrom(const GradientPyramid& other);
 
   [[nodiscard]] int levels() const { return levels_; }
   [[nodiscard]] ImageView<const Texel> level(int l) const { return texels_[l].view(); }

@@ -13,7 +13,6 @@
 namespace lumaslam::direct {
 
 namespace {
-constexpr std::size_t kMaxGuesses = 16;
 // Keyframes in the window before the frames that waited for parallax are tracked.
 constexpr int kInitFlushKeyframes = 4;
 
@@ -62,9 +61,13 @@ Result<void> Odometry::configure(const OdometryConfig& config, const Pinhole& ca
   tc.levels = config.levels;
   tc.max_points = std::max(tc.max_points, config.active_points * 2);
   tc.full_pattern = config.track_full_pattern;
-  if (auto r = tracker_.configure(tc, camera, width, height); !r) {
+  if (auto r = init_tracker_.configure(tc, camera, width, height); !r) {
     return r;
   }
+  if (auto r = frame_tracker_.configure(frameTrackerConfig(config), camera, width, height); !r) {
+    return r;
+  }
+  frame_tracker_.setFrameCorrection(config.calibrated, 0);
   WindowConfig wc = config.window;
   wc.levels = config.levels;  // the tracker aligns against the newest keyframe's pyramid
   wc.max_points = std::max(wc.max_points, config.active_points + config.active_points / 2);
@@ -129,13 +132,67 @@ Result<void> Odometry::configure(const OdometryConfig& config, const Pinhole& ca
   num_keyframes_ = 0;
   num_map_ = 0;
   counters_ = {};
+  serial_ = 0;
+  epoch_ = 0;
   resetMap();
   return {};
+}
+
+FrameTrackerConfig frameTrackerConfig(const OdometryConfig& config) {
+  FrameTrackerConfig c;
+  c.levels = config.levels;
+  c.tracker = config.tracker;
+  c.max_points = std::max(config.tracker.max_points, config.active_points * 2);
+  c.full_pattern = config.track_full_pattern;
+  c.kf_weight_t = config.kf_weight_t;
+  c.kf_weight_rt = config.kf_weight_rt;
+  c.kf_weight_affine = config.kf_weight_affine;
+  c.kf_rmse_factor = config.kf_rmse_factor;
+  c.retry_rmse_factor = config.retry_rmse_factor;
+  c.affine_prior_a = config.affine_prior_a;
+  c.affine_prior_b = config.affine_prior_b;
+  c.raw_downscale = config.raw_downscale;
+  return c;
+}
+
+void Odometry::publishReference() {
+  ReferenceView& r = reference_;
+  r = {};
+  r.serial = ++serial_;
+  r.epoch = epoch_;
+  if (state_ == OdometryState::Initializing || ref_slot_ < 0) {
+    frame_tracker_.adopt(r);  // no map
+    return;
+  }
+  num_ref_points_ = window_.projectInto(ref_slot_, ref_points_);
+  const WindowKeyframeState& kf = window_.keyframe(ref_slot_);
+  const auto s = static_cast<std::size_t>(ref_slot_);
+  r.pyramid = &window_.pyramid(ref_slot_);
+  r.points = {ref_points_.data(), static_cast<std::size_t>(num_ref_points_)};
+  r.record = static_cast<std::int32_t>(kf.id);
+  r.frame = kf.id >= 0 ? keyframes_[static_cast<std::size_t>(kf.id)].frame : -1;
+  r.T_cw = kf.T_cw;
+  r.affine = kf.affine;
+  r.calibrated = slot_calibrated_[s];
+  r.version = slot_version_[s];
+  if (slot_has_raw_[s]) {
+    r.raw = slot_raw_[s].view();
+    r.raw_scale = slot_scale_[s];
+  }
+  std::size_t n = 0;
+  for (int o : window_.order()) {
+    const WindowKeyframeState& k = window_.keyframe(o);
+    window_poses_[n++] = {static_cast<std::int32_t>(k.id), k.T_cw, k.affine};
+  }
+  r.window = {window_poses_.data(), n};
+  r.velocity = init_velocity_;
+  frame_tracker_.adopt(r);
 }
 
 void Odometry::setFrameCorrection(bool calibrated, std::uint64_t tables_version) {
   config_.calibrated = calibrated;
   tables_version_ = tables_version;
+  frame_tracker_.setFrameCorrection(calibrated, tables_version);
 }
 
 bool Odometry::brightnessFixed(int slot) const {
@@ -168,15 +225,8 @@ int Odometry::recorrect(const photometric::CorrectionTables& tables, bool calibr
     if (!slot_has_raw_[ss]) {
       continue;
     }
-    if (config_.raw_downscale == 0) {
-      photometric::rectify(slot_raw_[ss].view(), tables, slot_scale_[ss],
-                           recorrect_pyramid_.level(0));
-    } else {
-      photometric::rectify(slot_raw_[ss].view(), tables, slot_scale_[ss], recorrect_full_.level(0));
-      recorrect_full_.buildFromLevel0();  // level 1: the frame path's half resolution
-      copyPixels(std::as_const(recorrect_full_).level(1), recorrect_pyramid_.level(0));
-    }
-    recorrect_pyramid_.buildFromLevel0();
+    correctRaw(slot_raw_[ss].view(), tables, slot_scale_[ss], config_.raw_downscale,
+               recorrect_full_, recorrect_pyramid_);
     window_.pyramid(s).build(recorrect_pyramid_);
     window_.refreshHost(s);
     SlotImmature& im = immature_[ss];
@@ -194,10 +244,8 @@ int Odometry::recorrect(const photometric::CorrectionTables& tables, bool calibr
   }
   ++counters_.recorrections;
   window_.forgetBrightness();
-  last_affine_ = {};
-  last_tables_version_ = tables.version;  // the window and the next frame agree again
   if (ref_slot_ >= 0 && state_ != OdometryState::Initializing) {
-    setTrackingReference();
+    publishReference();  // the trackers follow (the one that tracked this frame already has)
   }
   spdlog::debug("odometry: {} keyframes re-corrected with tables version {} ({})", n,
                 tables.version, calibrated ? "trusted" : "estimate");
@@ -227,11 +275,9 @@ void Odometry::resetMap() {
   ref_slot_ = -1;
   num_ref_points_ = 0;
   lost_in_row_ = 0;
-  first_rmse_ = -1.0;
-  last_rmse_ = -1.0;
-  T_last_ref_ = SE3d();
-  T_velocity_ = SE3d();
-  last_affine_ = {};
+  init_velocity_ = SE3d();
+  ++epoch_;  // the trackers drop their reference
+  publishReference();
 }
 
 int Odometry::addKeyframeRecord(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw) {
@@ -264,10 +310,36 @@ SE3d Odometry::worldPose(const FrameRecord& r) const {
 
 FrameResult Odometry::process(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
                               std::span<const features::TrackPoint> tracks) {
-  ++counters_.frames;
   frame_gp_.build(pyramid);
-  FrameResult r = state_ == OdometryState::Initializing ? initialize(frame, t_ns, pyramid, tracks)
-                                                        : track(frame, t_ns, pyramid);
+  FrameTrack ft;
+  if (state_ != OdometryState::Initializing) {
+    ft = frame_tracker_.track(frame, frame_gp_);
+  }
+  return mapBuilt(frame, t_ns, pyramid, tracks, ft, false, true);
+}
+
+FrameResult Odometry::map(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                          std::span<const features::TrackPoint> tracks, const FrameTrack& track,
+                          bool skip_trace) {
+  frame_gp_.build(pyramid);
+  return mapBuilt(frame, t_ns, pyramid, tracks, track, skip_trace, false);
+}
+
+FrameResult Odometry::mapBuilt(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                               std::span<const features::TrackPoint> tracks,
+                               const FrameTrack& track, bool skip_trace, bool own_track) {
+  ++counters_.frames;
+  FrameResult r;
+  if (state_ == OdometryState::Initializing) {
+    r = initialize(frame, t_ns, pyramid, tracks);
+  } else if (!own_track &&
+             (track.status == FrameTrackStatus::NoReference || track.ref_epoch != epoch_)) {
+    // Tracked before the tracker had this map (just after an initialisation): tracked here.
+    ++counters_.tracked_by_mapping;
+    r = mapTracked(frame, t_ns, pyramid, frame_tracker_.track(frame, frame_gp_), skip_trace);
+  } else {
+    r = mapTracked(frame, t_ns, pyramid, track, skip_trace);
+  }
   frame_has_raw_ = false;  // the view is the caller's, for this frame only
   return r;
 }
@@ -443,14 +515,11 @@ FrameResult Odometry::initialize(std::int64_t frame, std::int64_t t_ns, const Py
   }
   selectCandidates(slot1, pyramid);
   ref_slot_ = slot1;
-  setTrackingReference();
   const SE3d T_21_opt = window_.keyframe(slot1).T_cw * window_.keyframe(slot0).T_cw.inverse();
-  T_velocity_ = SE3d::exp(T_21_opt.log() / static_cast<double>(std::max<std::int64_t>(1, age)));
-  T_last_ref_ = SE3d();
-  last_affine_ = {};
-  first_rmse_ = -1.0;
+  init_velocity_ = SE3d::exp(T_21_opt.log() / static_cast<double>(std::max<std::int64_t>(1, age)));
   have_init_ref_ = false;
   state_ = OdometryState::Tracking;
+  publishReference();
   counters_.initialized_at_frame = frame;
   counters_.keyframes += 2;
   // The reference frame and this one are tracked (their waits are not).
@@ -498,8 +567,8 @@ void Odometry::trackBufferedInitFrames() {
   // Against the first keyframe and its points, from the pose interpolated along the two-view
   // motion (the frames lie between the two keyframes in time).
   num_ref_points_ = window_.projectInto(slot0, ref_points_);
-  tracker_.setReference(window_.pyramid(slot0),
-                        {ref_points_.data(), static_cast<std::size_t>(num_ref_points_)});
+  init_tracker_.setReference(window_.pyramid(slot0),
+                             {ref_points_.data(), static_cast<std::size_t>(num_ref_points_)});
   const Eigen::Matrix<double, 6, 1> xi = T_10.log();
   SE3d T_prev;  // the reference frame itself
   SE3d velocity = SE3d::exp(xi / static_cast<double>(std::max<std::int64_t>(1, age)));
@@ -521,7 +590,7 @@ void Odometry::trackBufferedInitFrames() {
       prior.weight_a = config_.affine_prior_a;
       prior.weight_b = config_.affine_prior_b;
     }
-    const TrackResult tr = tracker_.track(init_gp_, guess, {}, prior);
+    const TrackResult tr = init_tracker_.track(init_gp_, guess, {}, prior);
     if (tr.ok) {
       velocity = tr.T_target_ref * T_prev.inverse();
       T_prev = tr.T_target_ref;
@@ -536,65 +605,12 @@ void Odometry::trackBufferedInitFrames() {
   init_buffer_start_ = 0;
 }
 
-void Odometry::setTrackingReference() {
-  num_ref_points_ = window_.projectInto(ref_slot_, ref_points_);
-  tracker_.setReference(window_.pyramid(ref_slot_),
-                        {ref_points_.data(), static_cast<std::size_t>(num_ref_points_)});
-}
-
-FrameResult Odometry::track(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid) {
+FrameResult Odometry::mapTracked(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                                 const FrameTrack& ft, bool skip_trace) {
   FrameResult res;
-  const SE3d& T_ref_w = window_.keyframe(ref_slot_).T_cw;
-  const AffineBrightness ref_abs = window_.keyframe(ref_slot_).affine;
-  // Guesses: constant velocity, no motion, twice and half the velocity, and the constant
-  // velocity with small rotations about each axis.
-  std::size_t ng = 0;
-  const SE3d cv = T_velocity_ * T_last_ref_;
-  guesses_[ng++] = cv;
-  guesses_[ng++] = T_last_ref_;
-  guesses_[ng++] = T_velocity_ * T_velocity_ * T_last_ref_;
-  guesses_[ng++] = SE3d::exp(0.5 * T_velocity_.log()) * T_last_ref_;
-  constexpr double kRot = 0.02;  // rad
-  for (int axis = 0; axis < 3 && ng + 2 <= kMaxGuesses; ++axis) {
-    for (double sgn : {-1.0, 1.0}) {
-      Eigen::Matrix<double, 6, 1> xi = Eigen::Matrix<double, 6, 1>::Zero();
-      xi(3 + axis) = sgn * kRot;
-      guesses_[ng++] = SE3d::exp(xi) * cv;
-    }
-  }
-  AffinePrior prior;
-  // The photometric correction changed (the calibration published new tables): brightness may
-  // have jumped; guess it from the means instead of the last frame's.
-  AffineBrightness affine_guess = last_affine_;
-  const bool tables_changed = tables_version_ != last_tables_version_;
-  last_tables_version_ = tables_version_;
-  if (tables_changed) {
-    affine_guess = tracker_.estimateAffine(frame_gp_, cv);
-  }
-  if (brightnessFixed(ref_slot_)) {
-    // Towards absolute (0, 0).
-    prior.mean = relative(ref_abs, {});
-    prior.weight_a = config_.affine_prior_a;
-    prior.weight_b = config_.affine_prior_b;
-  }
-  const std::int64_t t0 = nowNs();
-  // The constant-velocity guess alone first (DSO's order); the others only when it ends lost or
-  // fits clearly worse than the last frame did.
-  TrackResult tr = tracker_.track(frame_gp_, {guesses_.data(), 1}, affine_guess, prior);
-  if (!tr.ok || (last_rmse_ > 0.0 && tr.rmse > config_.retry_rmse_factor * last_rmse_)) {
-    const TrackResult all = tracker_.track(frame_gp_, {guesses_.data(), ng}, affine_guess, prior);
-    if (all.ok && (!tr.ok || all.rmse < tr.rmse)) {
-      tr = all;
-    }
-  }
+  const TrackResult& tr = ft.track;
   res.track = tr;
-  const std::int64_t t1 = nowNs();
-  timing_.track_ns += t1 - t0;
-  spdlog::debug(
-      "odometry: frame {} {} rmse {:.2f} inliers {:.3f} points {} hyp {} it {} a {:.3f} b {:.2f}",
-      frame, tr.ok ? "ok" : "LOST", tr.rmse, tr.inlier_fraction, tr.points_used, tr.hypothesis,
-      tr.iterations, tr.affine.a, tr.affine.b);
-  if (!tr.ok) {
+  if (ft.status != FrameTrackStatus::Tracked) {
     ++counters_.lost;
     ++lost_in_row_;
     state_ = OdometryState::Lost;
@@ -609,20 +625,27 @@ FrameResult Odometry::track(std::int64_t frame, std::int64_t t_ns, const Pyramid
     }
     return res;
   }
+  const std::int64_t t1 = nowNs();
   lost_in_row_ = 0;
-  last_rmse_ = tr.rmse;
   state_ = OdometryState::Tracking;
-  T_velocity_ = tr.T_target_ref * T_last_ref_.inverse();
-  T_last_ref_ = tr.T_target_ref;
-  last_affine_ = tr.affine;
+  // The reference keyframe's latest estimate (it may have moved, or left the window, since the
+  // tracker aligned this frame against it).
+  const auto ref_rec = ft.ref_record;
+  const SE3d T_ref_w = keyframes_[static_cast<std::size_t>(ref_rec)].T_cw;
+  AffineBrightness ref_abs;
+  for (int s : window_.order()) {
+    if (window_.keyframe(s).id == ref_rec) {
+      ref_abs = window_.keyframe(s).affine;
+    }
+  }
   const SE3d T_fw = tr.T_target_ref * T_ref_w;
   const AffineBrightness f_abs = compose(ref_abs, tr.affine);
   res.state = state_;
   res.tracked = true;
   res.T_cw = T_fw;
-  const std::int32_t ref_rec = immature_[static_cast<std::size_t>(ref_slot_)].record;
-
-  if (needKeyframe(tr)) {
+  // A keyframe only against the newest one: frames the tracker aligned against an older
+  // reference while this thread made the newest want one too, but relative to the wrong one.
+  if (ft.wants_keyframe && window_.keyframe(window_.newest()).id == ref_rec) {
     makeKeyframe(frame, t_ns, T_fw, f_abs, pyramid);
     timing_.keyframe_ns += nowNs() - t1;
     res.keyframe = true;
@@ -630,66 +653,32 @@ FrameResult Odometry::track(std::int64_t frame, std::int64_t t_ns, const Pyramid
     res.T_cw = window_.keyframe(ref_slot_).T_cw;
     return res;
   }
-  if (first_rmse_ < 0.0) {
-    first_rmse_ = tr.rmse;
+  if (ft.wants_keyframe) {
+    ++counters_.keyframes_declined;
   }
-  // Every immature point of the window learns from this frame.
-  for (int s : window_.order()) {
-    SlotImmature& im = immature_[static_cast<std::size_t>(s)];
-    const WindowKeyframeState& kf = window_.keyframe(s);
-    const SE3d T_fh = T_fw * kf.T_cw.inverse();
-    const AffineBrightness rel = relative(kf.affine, f_abs);
-    for (std::size_t i = 0; i < im.count; ++i) {
-      if (im.alive[i] == 0U) {
-        continue;
-      }
-      const TraceStatus st = im.points[i].trace(frame_gp_, camera_, T_fh, rel, config_.trace);
-      if (st == TraceStatus::Outlier || st == TraceStatus::OutOfBounds) {
-        im.alive[i] = 0;
+  if (skip_trace) {
+    ++counters_.traces_skipped;
+  } else {
+    // Every immature point of the window learns from this frame.
+    for (int s : window_.order()) {
+      SlotImmature& im = immature_[static_cast<std::size_t>(s)];
+      const WindowKeyframeState& kf = window_.keyframe(s);
+      const SE3d T_fh = T_fw * kf.T_cw.inverse();
+      const AffineBrightness rel = relative(kf.affine, f_abs);
+      for (std::size_t i = 0; i < im.count; ++i) {
+        if (im.alive[i] == 0U) {
+          continue;
+        }
+        const TraceStatus st = im.points[i].trace(frame_gp_, camera_, T_fh, rel, config_.trace);
+        if (st == TraceStatus::Outlier || st == TraceStatus::OutOfBounds) {
+          im.alive[i] = 0;
+        }
       }
     }
+    timing_.trace_ns += nowNs() - t1;
   }
-  timing_.trace_ns += nowNs() - t1;
   recordFrame(frame, t_ns, ref_rec, tr.T_target_ref);
   return res;
-}
-
-bool Odometry::needKeyframe(const TrackResult& tr) const {
-  if (first_rmse_ > 0.0 && tr.rmse > config_.kf_rmse_factor * first_rmse_) {
-    return true;
-  }
-  const Eigen::Matrix3d R = tr.T_target_ref.rotationMatrix();
-  const Eigen::Vector3d t = tr.T_target_ref.translation();
-  double sum_t = 0.0;
-  double sum_rt = 0.0;
-  int n = 0;
-  const int step = std::max(1, num_ref_points_ / 500);
-  for (int i = 0; i < num_ref_points_; i += step) {
-    const ReferencePoint& p = ref_points_[static_cast<std::size_t>(i)];
-    const Eigen::Vector3d X = camera_.unproject(p.u, p.v) / static_cast<double>(p.idepth);
-    const Eigen::Vector3d Xt = X + t;
-    const Eigen::Vector3d X_rt = R * X + t;
-    if (Xt.z() <= 1e-6 || X_rt.z() <= 1e-6) {
-      continue;
-    }
-    const auto pu = static_cast<double>(p.u);
-    const auto pv = static_cast<double>(p.v);
-    const double ut = camera_.fx * Xt.x() / Xt.z() + camera_.cx - pu;
-    const double vt = camera_.fy * Xt.y() / Xt.z() + camera_.cy - pv;
-    const double urt = camera_.fx * X_rt.x() / X_rt.z() + camera_.cx - pu;
-    const double vrt = camera_.fy * X_rt.y() / X_rt.z() + camera_.cy - pv;
-    sum_t += ut * ut + vt * vt;
-    sum_rt += urt * urt + vrt * vrt;
-    ++n;
-  }
-  if (n == 0) {
-    return true;
-  }
-  const double scale = 1120.0 / static_cast<double>(width_ + height_);
-  const double score = config_.kf_weight_t * scale * std::sqrt(sum_t / n) +
-                       config_.kf_weight_rt * scale * std::sqrt(sum_rt / n) +
-                       config_.kf_weight_affine * std::abs(tr.affine.a);
-  return score > 1.0;
 }
 
 void Odometry::marginalizeSlot(int slot) {
@@ -841,10 +830,7 @@ void Odometry::makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T
   }
   selectCandidates(slot, pyramid);
   ref_slot_ = slot;
-  setTrackingReference();
-  T_last_ref_ = SE3d();
-  last_affine_ = {};
-  first_rmse_ = -1.0;
+  publishReference();
 }
 
 void Odometry::finish() {

@@ -28,11 +28,23 @@
 // keyframe's final pose at the end, as DSO writes its trajectory), per keyframe its pose
 // (updated while it is in the window), the marginalised points (the map).
 //
-// Memory: configure() allocates everything, bounded by the config (window, point stores,
-// immature points per keyframe, trajectory, keyframe and map records); process() allocates
-// nothing. Mapping runs in process() (synchronous, deterministic).
+// Two halves (DESIGN.md §2): the tracking of every frame (frame_tracker.h) and the mapping
+// (this class: initialisation, keyframes, tracing, the window, the records). process() runs
+// both on the calling thread, one frame after the other (synchronous, deterministic). Threaded:
+// a FrameTracker on the tracking thread aligns each frame against the last reference() it
+// adopted and map() takes its FrameTrack on the mapping thread; the mapping publishes a new
+// reference after each keyframe, re-correction and re-initialisation (reference(), serial
+// increasing), which the tracking thread copies (TrackingReference) and adopts. Frames the
+// tracker aligned against an older keyframe are placed through that keyframe's latest pose; a
+// frame that wants a keyframe becomes one only if it was tracked against the newest (else the
+// tracker would start a burst of keyframes relative to a stale one); frames tracked before the
+// tracker had the current map (just after initialisation) are tracked here.
 //
-// Thread-safety: thread-bound.
+// Memory: configure() allocates everything, bounded by the config (window, point stores,
+// immature points per keyframe, trajectory, keyframe and map records); process() and map()
+// allocate nothing.
+//
+// Thread-safety: thread-bound (the mapping thread).
 
 #include <array>
 #include <cstdint>
@@ -43,6 +55,7 @@
 #include "core/pyramid.h"
 #include "core/se3.h"
 #include "slam/direct/direct_tracker.h"
+#include "slam/direct/frame_tracker.h"
 #include "slam/direct/gradient_pyramid.h"
 #include "slam/direct/immature_point.h"
 #include "slam/direct/pinhole.h"
@@ -137,13 +150,16 @@ struct OdometryCounters {
   std::uint64_t init_frames_tracked = 0;  // waiting frames tracked after initialisation
   std::uint64_t activated = 0;
   std::uint64_t optimizations = 0;
-  std::uint64_t recorrections = 0;  // window re-corrected with new photometric tables
+  std::uint64_t recorrections = 0;       // window re-corrected with new photometric tables
+  std::uint64_t tracked_by_mapping = 0;  // map(): the tracker did not have the map yet
+  std::uint64_t keyframes_declined = 0;  // wanted, but tracked against an older keyframe
+  std::uint64_t traces_skipped = 0;      // map(skip_trace): the mapping was behind
   double last_rmse = 0.0;
 };
 
 // Time spent per part (steady clock), summed over the run.
 struct OdometryTiming {
-  std::int64_t track_ns = 0;        // direct alignment
+  std::int64_t track_ns = 0;        // direct alignment (this odometry's own tracker)
   std::int64_t trace_ns = 0;        // immature point tracing
   std::int64_t keyframe_ns = 0;     // keyframe: marginalisation, activation, window optimisation
   std::int64_t marginalize_ns = 0;  // ... of which marginalisation
@@ -159,14 +175,27 @@ struct FrameResult {
   TrackResult track;
 };
 
+// The tracker's settings out of the odometry's.
+FrameTrackerConfig frameTrackerConfig(const OdometryConfig& config);
+
 class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
  public:
   Result<void> configure(const OdometryConfig& config, const Pinhole& camera, int width,
                          int height);
 
-  // One frame: its corrected pyramid (level 0 = rectified image) and the ORB tracks of it.
+  // One frame: its corrected pyramid (level 0 = rectified image) and the ORB tracks of it;
+  // tracked here, then mapped.
   FrameResult process(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
                       std::span<const features::TrackPoint> tracks);
+  // The mapping half: one frame with what a FrameTracker on another thread made of it (its
+  // reference adopted from reference()). skip_trace: the mapping is behind; a frame that is not
+  // a keyframe is only recorded (its immature points are not traced into it).
+  FrameResult map(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                  std::span<const features::TrackPoint> tracks, const FrameTrack& track,
+                  bool skip_trace = false);
+  // The newest reference for a tracker; valid until the next map()/process()/recorrect().
+  [[nodiscard]] const ReferenceView& reference() const { return reference_; }
+  [[nodiscard]] std::uint64_t referenceSerial() const { return reference_.serial; }
 
   // How the next frames are corrected: calibrated (trusted tables, exposure-normalised) and the
   // tables' version. The brightness prior a = b = 0 applies between frames of one trusted
@@ -188,7 +217,11 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
 
   [[nodiscard]] OdometryState state() const { return state_; }
   [[nodiscard]] const OdometryCounters& counters() const { return counters_; }
-  [[nodiscard]] const OdometryTiming& timing() const { return timing_; }
+  [[nodiscard]] OdometryTiming timing() const {
+    OdometryTiming t = timing_;
+    t.track_ns = frame_tracker_.counters().track_ns;
+    return t;
+  }
   // In the order recorded: the frames that waited for parallax come after the first keyframes
   // (sort by time for a trajectory).
   [[nodiscard]] std::span<const FrameRecord> frames() const {
@@ -224,10 +257,13 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
                          std::span<const features::TrackPoint> tracks);
   void startReference(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
                       std::span<const features::TrackPoint> tracks);
-  FrameResult track(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid);
+  FrameResult mapBuilt(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                       std::span<const features::TrackPoint> tracks, const FrameTrack& track,
+                       bool skip_trace, bool own_track);
+  FrameResult mapTracked(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
+                         const FrameTrack& ft, bool skip_trace);
+  void publishReference();
   void selectCandidates(int slot, const PyramidF32& pyramid);
-  void traceInto(const SE3d& T_fw);
-  bool needKeyframe(const TrackResult& tr) const;
   void makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw,
                     const AffineBrightness& affine, const PyramidF32& pyramid);
   void activatePoints(int new_slot);
@@ -235,7 +271,6 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   [[nodiscard]] bool readyToActivate(const ImmaturePoint& p) const;
   void marginalizeOne();
   void marginalizeSlot(int slot);
-  void setTrackingReference();
   void bufferInitFrame(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid);
   void trackBufferedInitFrames();
   int addKeyframeRecord(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw);
@@ -253,7 +288,6 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   OdometryCounters counters_;
   OdometryTiming timing_;
   std::uint64_t tables_version_ = 0;
-  std::uint64_t last_tables_version_ = 0;
   std::array<bool, kMaxWindow> slot_calibrated_{};
   std::array<std::uint64_t, kMaxWindow> slot_version_{};
   // Each window keyframe's raw image and exposure scale (recorrect()).
@@ -266,7 +300,8 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   PyramidF32 recorrect_pyramid_;
   PyramidF32 recorrect_full_;  // raw_downscale 1: the full-resolution rectified image, halved
 
-  DirectTracker tracker_;
+  FrameTracker frame_tracker_;  // process(), and map() for frames tracked before the map existed
+  DirectTracker init_tracker_;  // the frames that waited for parallax
   Window window_;
   PixelSelector selector_;
   GradientPyramid frame_gp_;
@@ -304,16 +339,15 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   TwoViewEstimator two_view_;
   TwoViewEstimator two_view_e_;  // essential matrix only
 
-  // Tracking state.
-  int ref_slot_ = -1;             // the window slot tracked against (the newest keyframe)
-  SE3d T_last_ref_;               // last tracked frame relative to the reference keyframe
-  SE3d T_velocity_;               // last frame relative to the one before (constant velocity)
-  AffineBrightness last_affine_;  // relative to the reference keyframe
-  double first_rmse_ = -1.0;      // first tracked frame after the keyframe
-  double last_rmse_ = -1.0;       // last tracked frame
+  // The reference published for tracking.
+  int ref_slot_ = -1;   // the newest keyframe
+  SE3d init_velocity_;  // motion per frame at initialisation
+  std::uint64_t serial_ = 0;
+  std::uint64_t epoch_ = 0;
+  ReferenceView reference_;
+  std::array<WindowPose, kMaxWindow> window_poses_{};
   int lost_in_row_ = 0;
   std::int32_t segment_ = 0;
-  std::array<SE3d, 16> guesses_;  // [0]: constant velocity
 
   std::vector<FrameRecord> frames_;
   std::size_t num_frames_ = 0;

@@ -18,15 +18,11 @@
 #include <Eigen/Geometry>
 
 #include "core/image.h"
+#include "slam/direct/frame_track.h"
 #include "slam/direct/gradient_pyramid.h"
 #include "slam/direct/pinhole.h"
 
 namespace lumaslam::direct {
-
-struct AffineBrightness {
-  double a = 0.0;  // I_t = e^a I_h + b
-  double b = 0.0;
-};
 
 struct PixelResidual {
   float r = 0.0F;

@@ -22,8 +22,12 @@ std::string errorOf(const std::string& yaml) {
 
 TEST(Config, BuiltInDefaultsParseAndAreSane) {
   const AppConfig cfg = defaults();
-  EXPECT_EQ(cfg.pipeline.pool_slots, 32);
+  EXPECT_EQ(cfg.pipeline.pool_slots, 40);
   EXPECT_EQ(cfg.pipeline.ring_capacity, 8);
+  // Every ring of the four stages (photometric, front end, tracking, mapping) can fill.
+  EXPECT_GE(cfg.pipeline.pool_slots, 4 * cfg.pipeline.ring_capacity + 5);
+  EXPECT_EQ(cfg.threads.mapping.policy, SchedPolicy::Other);  // throughput, off the RT budget
+  EXPECT_EQ(cfg.slam.mapping, "auto");
   EXPECT_GE(cfg.pipeline.pyramid_levels, 1);
   EXPECT_EQ(cfg.photometric_mode, PhotometricMode::Auto);
   EXPECT_EQ(cfg.threads.tracking.policy, SchedPolicy::Fifo);

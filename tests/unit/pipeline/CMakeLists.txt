@@ -28,3 +28,8 @@ lumaslam_add_test(pipeline_player_test SOURCES player_test.cpp DEPS lumaslam_pip
 # The allocation test is its own binary: it replaces the process allocator.
 lumaslam_add_test(pipeline_alloc_test SOURCES alloc_test.cpp
                   DEPS lumaslam_pipeline_player lumaslam_alloc_counter LABELS unit)
+
+# The odometry's tracking and mapping stages on their threads (simulated frames end to end).
+lumaslam_add_test(pipeline_slam_stages_test SOURCES slam_stages_test.cpp
+                  DEPS lumaslam_pipeline lumaslam_direct lumaslam_sim lumaslam_photometric
+                       lumaslam_eval LABELS unit TIMEOUT 300)

@@ -6,6 +6,7 @@
 // (long runs with error bounds) is left out of the ASan and qemu-aarch64 runs (CMakePresets.json).
 #include "slam/direct/odometry.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -53,8 +54,11 @@ struct TableSwitch {
 
 // Runs the odometry over the frames (`repeat_first`: the first frame over and over, a camera at
 // rest). Counts allocations from frame `warmup` on.
+// lag >= 0: tracking and mapping split as on two threads (a FrameTracker fed the references the
+// odometry publishes, through a TrackingReference copy; Odometry::map() for the rest), with the
+// tracker `lag` frames ahead of the mapping; -1: Odometry::process().
 OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int warmup = 1 << 30,
-                   const TableSwitch& sw = {}) {
+                   const TableSwitch& sw = {}, int lag = -1) {
   OdoRun run;
   PyramidF32 corrected;
   corrected.allocate(sim.width(), sim.height(), sim.pyramid(0).levels());
@@ -66,6 +70,34 @@ OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int
   Odometry od;
   EXPECT_TRUE(od.configure(testConfig(sim), sim.camera(), sim.width(), sim.height()));
   std::vector<features::TrackPoint> tp(1200);
+  // The split: a tracker of its own, the reference hand-over, the frames in flight.
+  FrameTracker tracker;
+  TrackingReference reference;
+  GradientPyramid gp;
+  std::vector<FrameTrack> in_flight;
+  std::vector<std::vector<features::TrackPoint>> tracks_of;
+  std::vector<std::size_t> num_tracks_of;
+  if (lag >= 0) {
+    const OdometryConfig oc = testConfig(sim);
+    EXPECT_TRUE(tracker.configure(frameTrackerConfig(oc), sim.camera(), sim.width(), sim.height()));
+    tracker.setFrameCorrection(true, 0);
+    reference.allocate(sim.width(), sim.height(), oc.levels, frameTrackerConfig(oc).max_points, 0);
+    gp.allocate(sim.width(), sim.height(), oc.levels);
+    in_flight.resize(static_cast<std::size_t>(sim.frames()));
+    tracks_of.assign(static_cast<std::size_t>(sim.frames()), tp);
+    num_tracks_of.assign(static_cast<std::size_t>(sim.frames()), 0);
+  }
+  std::uint64_t adopted = 0;
+  const auto map_frame = [&](int j) {
+    const auto jj = static_cast<std::size_t>(j);
+    od.map(j, static_cast<std::int64_t>(j) * 33'333'333, sim.pyramid(repeat_first ? 0 : j),
+           {tracks_of[jj].data(), num_tracks_of[jj]}, in_flight[jj]);
+    if (od.referenceSerial() != adopted) {
+      adopted = od.referenceSerial();
+      reference.assign(od.reference());
+      tracker.adopt(reference.view());
+    }
+  };
   std::uint64_t before = 0;
   for (int i = 0; i < sim.frames(); ++i) {
     const int src = repeat_first ? 0 : i;
@@ -97,7 +129,21 @@ OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int
         od.setRawFrame(sim.raw(src).view(), sim.scale(src));
       }
     }
-    od.process(i, static_cast<std::int64_t>(i) * 33'333'333, *pyr, {tp.data(), n});
+    if (lag < 0) {
+      od.process(i, static_cast<std::int64_t>(i) * 33'333'333, *pyr, {tp.data(), n});
+      continue;
+    }
+    const auto ii = static_cast<std::size_t>(i);
+    std::copy_n(tp.begin(), n, tracks_of[ii].begin());
+    num_tracks_of[ii] = n;
+    gp.build(*pyr);
+    in_flight[ii] = tracker.track(i, gp);
+    if (i >= lag) {
+      map_frame(i - lag);
+    }
+  }
+  for (int j = std::max(0, sim.frames() - lag); lag >= 0 && j < sim.frames(); ++j) {
+    map_frame(j);
   }
   if (warmup < sim.frames()) {
     run.allocs_after_warmup = alloc::threadCount() - before;
@@ -151,6 +197,46 @@ TEST(OdometryAccuracy, TracksConstAfterInitialisingWithinTheAteBound) {
   // Measured 0.60 % (3.5 s, quarter resolution); the CLI integration test bounds the default
   // path more tightly.
   EXPECT_LT(rel, 0.01);
+}
+
+// Tracking and mapping split (what the two pipeline stages do on their threads), in lock-step:
+// exactly the synchronous odometry, bit for bit; the hand-over copies lose nothing.
+TEST(Odometry, SplitInLockStepEqualsTheSynchronousOdometry) {
+  testing::SimFrames sim("const", 3, 50, 320, /*clean=*/false);
+  ASSERT_TRUE(sim.ok());
+  const OdoRun a = runOdometry(sim);
+  const OdoRun b = runOdometry(sim, false, 1 << 30, {}, /*lag=*/0);
+  ASSERT_EQ(a.poses.size(), b.poses.size());
+  ASSERT_GT(a.poses.size(), 30U);
+  for (std::size_t i = 0; i < a.poses.size(); ++i) {
+    EXPECT_EQ(a.poses[i].matrix(), b.poses[i].matrix()) << "record " << i;
+  }
+  EXPECT_EQ(a.counters.keyframes, b.counters.keyframes);
+  EXPECT_EQ(b.counters.tracked_by_mapping, 0U);
+  EXPECT_EQ(b.counters.keyframes_declined, 0U);
+}
+
+// The tracker 3 frames ahead of the mapping (a mapping thread busy with a keyframe): frames are
+// aligned against the keyframe before the newest and carried over to it; the keyframe rule is
+// declined for them; the frames right after initialisation are tracked by the mapping itself.
+// Still every frame tracked, to the same bound as the synchronous odometry.
+TEST(OdometryAccuracy, TrackerAheadOfTheMappingTracksEveryFrame) {
+  testing::SimFrames sim("const", 1, 120, 320, /*clean=*/false);
+  ASSERT_TRUE(sim.ok());
+  const OdoRun sync = runOdometry(sim);
+  const OdoRun r = runOdometry(sim, false, 1 << 30, {}, /*lag=*/3);
+  ASSERT_GE(r.counters.initialized_at_frame, 0);
+  EXPECT_EQ(r.counters.lost, 0U);
+  EXPECT_EQ(r.counters.reinitializations, 0U);
+  EXPECT_EQ(r.frames.size(), 120U - r.counters.initializing);
+  EXPECT_GE(r.counters.tracked_by_mapping, 3U);
+  EXPECT_GT(r.counters.keyframes_declined, 0U);
+  std::printf("lag 3: %llu keyframes (sync %llu), %llu declined, ATE %.3f %% (sync %.3f %%)\n",
+              static_cast<unsigned long long>(r.counters.keyframes),
+              static_cast<unsigned long long>(sync.counters.keyframes),
+              static_cast<unsigned long long>(r.counters.keyframes_declined),
+              100.0 * r.ate_rmse / r.path, 100.0 * sync.ate_rmse / sync.path);
+  EXPECT_LT(r.ate_rmse / r.path, 0.01);
 }
 
 TEST(Odometry, NeverInitialisesOnACameraAtRest) {
