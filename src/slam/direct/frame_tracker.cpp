@@ -19,14 +19,6 @@ std::int64_t nowNs() {
       .count();
 }
 
-AffineBrightness compose(const AffineBrightness& ref_abs, const AffineBrightness& rel) {
-  return {ref_abs.a + rel.a, rel.b + std::exp(rel.a) * ref_abs.b};
-}
-AffineBrightness relative(const AffineBrightness& host_abs, const AffineBrightness& target_abs) {
-  const double a = target_abs.a - host_abs.a;
-  return {a, target_abs.b - std::exp(a) * host_abs.b};
-}
-
 const WindowPose* findPose(std::span<const WindowPose> window, std::int32_t record) {
   for (const WindowPose& p : window) {
     if (p.record == record) {
@@ -160,7 +152,7 @@ void FrameTracker::adopt(const ReferenceView& ref) {
     const SE3d T_old_w = old_pose != nullptr ? old_pose->T_cw : T_ref_w_;
     const AffineBrightness old_abs = old_pose != nullptr ? old_pose->affine : ref_affine_;
     T_last_ref_ = T_last_ref_ * T_old_w * ref.T_cw.inverse();
-    last_affine_ = relative(ref.affine, compose(old_abs, last_affine_));
+    last_affine_ = relativeAffine(ref.affine, composeAffine(old_abs, last_affine_));
     first_rmse_ = -1.0;
     ++counters_.carried_over;
   }
@@ -237,7 +229,7 @@ FrameTrack FrameTracker::track(std::int64_t frame, const GradientPyramid& frame_
     affine_guess = tracker_.estimateAffine(frame_gp, cv);
   }
   if (brightnessFixed()) {
-    prior.mean = relative(ref_affine_, {});  // towards absolute (0, 0)
+    prior.mean = relativeAffine(ref_affine_, {});  // towards absolute (0, 0)
     prior.weight_a = config_.affine_prior_a;
     prior.weight_b = config_.affine_prior_b;
   }

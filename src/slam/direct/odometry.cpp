@@ -21,15 +21,6 @@ std::int64_t nowNs() {
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
 }
-
-AffineBrightness compose(const AffineBrightness& ref_abs, const AffineBrightness& rel) {
-  // I_f = e^rel.a I_ref + rel.b, I_ref = e^ref.a L + ref.b.
-  return {ref_abs.a + rel.a, rel.b + std::exp(rel.a) * ref_abs.b};
-}
-AffineBrightness relative(const AffineBrightness& host_abs, const AffineBrightness& target_abs) {
-  const double a = target_abs.a - host_abs.a;
-  return {a, target_abs.b - std::exp(a) * host_abs.b};
-}
 }  // namespace
 
 const char* toString(OdometryState s) {
@@ -639,7 +630,7 @@ FrameResult Odometry::mapTracked(std::int64_t frame, std::int64_t t_ns, const Py
     }
   }
   const SE3d T_fw = tr.T_target_ref * T_ref_w;
-  const AffineBrightness f_abs = compose(ref_abs, tr.affine);
+  const AffineBrightness f_abs = composeAffine(ref_abs, tr.affine);
   res.state = state_;
   res.tracked = true;
   res.T_cw = T_fw;
@@ -664,7 +655,7 @@ FrameResult Odometry::mapTracked(std::int64_t frame, std::int64_t t_ns, const Py
       SlotImmature& im = immature_[static_cast<std::size_t>(s)];
       const WindowKeyframeState& kf = window_.keyframe(s);
       const SE3d T_fh = T_fw * kf.T_cw.inverse();
-      const AffineBrightness rel = relative(kf.affine, f_abs);
+      const AffineBrightness rel = relativeAffine(kf.affine, f_abs);
       for (std::size_t i = 0; i < im.count; ++i) {
         if (im.alive[i] == 0U) {
           continue;

@@ -14,6 +14,8 @@
 //   dr/da = -e^a I_h(q),  dr/db = -1
 // where g is the target image gradient at pi(X).
 
+#include <cmath>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -23,6 +25,20 @@
 #include "slam/direct/pinhole.h"
 
 namespace lumaslam::direct {
+
+// Affine brightness chains (I_t = e^a I_h + b): a frame's absolute parameters from its reference
+// keyframe's absolute ones and its own relative to that keyframe ...
+inline AffineBrightness composeAffine(const AffineBrightness& ref_abs,
+                                      const AffineBrightness& rel) {
+  // I_f = e^rel.a I_ref + rel.b, I_ref = e^ref.a L + ref.b.
+  return {ref_abs.a + rel.a, rel.b + std::exp(rel.a) * ref_abs.b};
+}
+// ... and a target's relative to a host from both absolute ones.
+inline AffineBrightness relativeAffine(const AffineBrightness& host_abs,
+                                       const AffineBrightness& target_abs) {
+  const double a = target_abs.a - host_abs.a;
+  return {a, target_abs.b - std::exp(a) * host_abs.b};
+}
 
 struct PixelResidual {
   float r = 0.0F;
