@@ -197,7 +197,7 @@ os.execvp(sys.argv[1], sys.argv[1:])'
       grep -E '"name"|"reason"|"locked"' "$2" >&2
       die "$1: not every thread got SCHED_FIFO + mlockall ($n of $all, 4 expected; $2)"
     fi
-    ok "$1: $n threads SCHED_FIFO as configured, memory locked"
+    ok "$1: $n threads as configured (real-time ones SCHED_FIFO, the mapping SCHED_OTHER), memory locked"
   }
   state_dir rt
   if prlimit --rtprio=49 --memlock=unlimited true 2>/dev/null; then
