@@ -41,6 +41,14 @@ void correctRaw(ImageView<const std::uint8_t> raw, const photometric::Correction
   out.buildFromLevel0();
 }
 
+DirectTrackerConfig directTrackerConfig(const FrameTrackerConfig& config) {
+  DirectTrackerConfig tc = config.tracker;
+  tc.levels = config.levels;
+  tc.max_points = std::max(tc.max_points, config.max_points);
+  tc.full_pattern = config.full_pattern;
+  return tc;
+}
+
 void TrackingReference::allocate(int width, int height, int levels, int max_points,
                                  int raw_downscale) {
   pyramid.allocate(width, height, levels);
@@ -82,11 +90,7 @@ Result<void> FrameTracker::configure(const FrameTrackerConfig& config, const Pin
   camera_ = camera;
   width_ = width;
   height_ = height;
-  DirectTrackerConfig tc = config.tracker;
-  tc.levels = config.levels;
-  tc.max_points = std::max(tc.max_points, config.max_points);
-  tc.full_pattern = config.full_pattern;
-  if (auto r = tracker_.configure(tc, camera, width, height); !r) {
+  if (auto r = tracker_.configure(directTrackerConfig(config), camera, width, height); !r) {
     return r;
   }
   ref_points_.assign(static_cast<std::size_t>(config.max_points), ReferencePoint{});

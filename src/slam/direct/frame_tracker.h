@@ -112,6 +112,9 @@ struct FrameTrackerCounters {
   std::int64_t track_ns = 0;
 };
 
+// The direct alignment's settings out of the tracker's (levels, point store, pattern).
+DirectTrackerConfig directTrackerConfig(const FrameTrackerConfig& config);
+
 // Rectifies a raw keyframe image with `tables` into out's level 0 and rebuilds out; with
 // downscale 1 at full resolution into `full` (2 levels) first and halved as the frames'
 // pyramid does, so that the result equals what the frame path made of it.

@@ -48,14 +48,12 @@ Result<void> Odometry::configure(const OdometryConfig& config, const Pinhole& ca
   camera_ = camera;
   width_ = width;
   height_ = height;
-  DirectTrackerConfig tc = config.tracker;
-  tc.levels = config.levels;
-  tc.max_points = std::max(tc.max_points, config.active_points * 2);
-  tc.full_pattern = config.track_full_pattern;
-  if (auto r = init_tracker_.configure(tc, camera, width, height); !r) {
+  // The frames that waited for parallax are aligned with the same settings as every other.
+  const FrameTrackerConfig ftc = frameTrackerConfig(config);
+  if (auto r = init_tracker_.configure(directTrackerConfig(ftc), camera, width, height); !r) {
     return r;
   }
-  if (auto r = frame_tracker_.configure(frameTrackerConfig(config), camera, width, height); !r) {
+  if (auto r = frame_tracker_.configure(ftc, camera, width, height); !r) {
     return r;
   }
   frame_tracker_.setFrameCorrection(config.calibrated, 0);
