@@ -174,6 +174,9 @@ TEST_F(CalibrateCliAccuracy, IsDeterministic) {
 
 // A saved calibration holding the truth is started from, re-checked and confirmed; a wrong one
 // (linear response, no vignette) fails its re-check, is re-opened and is not kept as validated.
+// Two full online runs (3.5 minutes under ASan): left out of the ASan run by name
+// (CMakePresets.json) to keep CI within its budget; the same code runs under ASan in the
+// RunCli/SlamCli online tests.
 TEST_F(CalibrateCli, RunStartsFromASavedCalibrationAndReopensAWrongOne) {
   const json truth = readJson(seq_ / "truth.json");
   const auto save = [&](const fs::path& out, bool correct) {
@@ -255,6 +258,8 @@ TEST_F(CalibrateCli, BadInputIsAOneLineErrorWithItsExitCode) {
   EXPECT_THAT(o.err, HasSubstr("photometric.vignette_gap"));
 }
 
+// Left out of the ASan run like the test above (3.5 minutes there); the ratio estimation runs
+// under ASan in the estimator unit tests.
 // Without exposure metadata the ratios are estimated from the images: files are written, the
 // output says the validation error cannot be measured (not a -100 % sentinel), calibration.json
 // records that no metadata was used, and nothing claims to be validated.

@@ -331,4 +331,18 @@ TrackResult DirectTracker::track(const GradientPyramid& target, std::span<const 
   return best;
 }
 
+TrackResult DirectTracker::trackBest(const GradientPyramid& target, std::span<const SE3d> guesses,
+                                     const AffineBrightness& affine_guess,
+                                     const AffinePrior& prior) {
+  TrackResult best;
+  for (std::size_t i = 0; i < guesses.size() && i < kMaxHypotheses && num_levels_ > 0; ++i) {
+    TrackResult r = refine(target, guesses[i], affine_guess, prior);
+    r.hypothesis = static_cast<int>(i);
+    if (i == 0 || (r.ok && (!best.ok || r.rmse < best.rmse))) {
+      best = r;
+    }
+  }
+  return best;
+}
+
 }  // namespace lumaslam::direct

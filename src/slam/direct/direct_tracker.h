@@ -89,6 +89,11 @@ class DirectTracker {
   // order at the coarsest level.
   TrackResult track(const GradientPyramid& target, std::span<const SE3d> guesses,
                     const AffineBrightness& affine_guess, const AffinePrior& prior);
+  // Every guess refined to the finest level, the converged one with the lowest RMSE kept (not
+  // the first good one): for frames off the per-frame path, where a plausible but wrong
+  // minimum costs more than the extra refinements.
+  TrackResult trackBest(const GradientPyramid& target, std::span<const SE3d> guesses,
+                        const AffineBrightness& affine_guess, const AffinePrior& prior);
 
   // A brightness guess for `target` at pose T: (a, b) with b = 0 and e^a the ratio of the
   // mean intensities of the coarsest level's points in view to the keyframe's (for a frame whose

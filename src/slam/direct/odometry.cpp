@@ -579,7 +579,7 @@ void Odometry::trackBufferedInitFrames() {
       prior.weight_a = config_.affine_prior_a;
       prior.weight_b = config_.affine_prior_b;
     }
-    const TrackResult tr = init_tracker_.track(init_gp_, guess, {}, prior);
+    const TrackResult tr = init_tracker_.trackBest(init_gp_, guess, {}, prior);
     if (tr.ok) {
       velocity = tr.T_target_ref * T_prev.inverse();
       T_prev = tr.T_target_ref;

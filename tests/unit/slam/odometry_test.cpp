@@ -57,8 +57,11 @@ struct TableSwitch {
 // lag >= 0: tracking and mapping split as on two threads (a FrameTracker fed the references the
 // odometry publishes, through a TrackingReference copy; Odometry::map() for the rest), with the
 // tracker `lag` frames ahead of the mapping; -1: Odometry::process().
+// schedule (non-empty, lag >= 0): after tracking frame i the mapping catches up until the tracker
+// is at most schedule[i % size] frames ahead (a mapping thread whose pace varies).
 OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int warmup = 1 << 30,
-                   const TableSwitch& sw = {}, int lag = -1) {
+                   const TableSwitch& sw = {}, int lag = -1,
+                   const std::vector<int>& schedule = {}) {
   OdoRun run;
   PyramidF32 corrected;
   corrected.allocate(sim.width(), sim.height(), sim.pyramid(0).levels());
@@ -99,6 +102,7 @@ OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int
     }
   };
   std::uint64_t before = 0;
+  int mapped = 0;  // frames handed to map() so far (the split)
   for (int i = 0; i < sim.frames(); ++i) {
     const int src = repeat_first ? 0 : i;
     if (i == warmup) {
@@ -138,12 +142,13 @@ OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int
     num_tracks_of[ii] = n;
     gp.build(*pyr);
     in_flight[ii] = tracker.track(i, gp);
-    if (i >= lag) {
-      map_frame(i - lag);
+    const int lead = schedule.empty() ? lag : schedule[ii % schedule.size()];
+    while (mapped < i + 1 - lead) {
+      map_frame(mapped++);
     }
   }
-  for (int j = std::max(0, sim.frames() - lag); lag >= 0 && j < sim.frames(); ++j) {
-    map_frame(j);
+  while (lag >= 0 && mapped < sim.frames()) {
+    map_frame(mapped++);
   }
   if (warmup < sim.frames()) {
     run.allocs_after_warmup = alloc::threadCount() - before;
@@ -236,6 +241,35 @@ TEST(OdometryAccuracy, TrackerAheadOfTheMappingTracksEveryFrame) {
               static_cast<unsigned long long>(sync.counters.keyframes),
               static_cast<unsigned long long>(r.counters.keyframes_declined),
               100.0 * r.ate_rmse / r.path, 100.0 * sync.ate_rmse / sync.path);
+  EXPECT_LT(r.ate_rmse / r.path, 0.01);
+}
+
+// The mapping's pace varies (a keyframe takes several frames' time, a non-keyframe less than
+// one): the tracker's lead goes up and down between 0 and 3 frames (a fixed pseudo-random
+// schedule), adopting each reference at whatever frame it arrives. Still every frame tracked, to
+// the same bound as the synchronous odometry.
+TEST(OdometryAccuracy, TrackerWithAVaryingLeadTracksEveryFrame) {
+  testing::SimFrames sim("const", 1, 120, 320, /*clean=*/false);
+  ASSERT_TRUE(sim.ok());
+  std::vector<int> schedule(97);
+  std::uint32_t x = 2463534243U;  // xorshift32
+  for (int& l : schedule) {
+    x ^= x << 13U;
+    x ^= x >> 17U;
+    x ^= x << 5U;
+    l = static_cast<int>(x % 4U);
+  }
+  const OdoRun sync = runOdometry(sim);
+  const OdoRun r = runOdometry(sim, false, 1 << 30, {}, 0, schedule);
+  std::printf("varying lead: ATE %.3f %% (sync %.3f %%), %llu declined, %llu by the mapping\n",
+              100.0 * r.ate_rmse / r.path, 100.0 * sync.ate_rmse / sync.path,
+              static_cast<unsigned long long>(r.counters.keyframes_declined),
+              static_cast<unsigned long long>(r.counters.tracked_by_mapping));
+  ASSERT_GE(r.counters.initialized_at_frame, 0);
+  EXPECT_EQ(r.counters.lost, 0U);
+  EXPECT_EQ(r.counters.reinitializations, 0U);
+  EXPECT_EQ(r.frames.size(), 120U - r.counters.initializing);
+  EXPECT_GT(r.counters.keyframes_declined, 0U);
   EXPECT_LT(r.ate_rmse / r.path, 0.01);
 }
 
