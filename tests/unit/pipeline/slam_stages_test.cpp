@@ -155,10 +155,11 @@ TEST(SlamStages, AsyncTrackingAheadOfTheMappingTracksEveryFrame) {
       static_cast<unsigned long long>(r.counters.tracked_by_mapping), 100.0 * r.ate_rel);
   // Measured on x86-64: 0.67 % synchronously, 0.91 % async on these 120 frames (quarter
   // resolution, 4 s). Under qemu-aarch64 the same preset renders differently (initialised at
-  // frame 19 instead of 11) and async gives 5.06 % against 0.093 % synchronously, although the
-  // same odometry with the tracker a fixed 3 frames ahead (OdometryAccuracy.TrackerAhead...)
-  // gives 0.128 % there: an open defect of the threaded async path (docs/DIRECT.md), which is
-  // why replays default to sync. Asserted here: it does not diverge.
+  // frame 19 instead of 11) and async gives 5.06 % against 0.093 % synchronously: there one
+  // frame's good guess runs off by 10 cm at the coarsest pyramid level (the alignment accepts
+  // steps that push points out of view) and the next frame becomes a keyframe at the wrong
+  // pose; open (docs/DIRECT.md), which is why replays default to sync. Asserted here: it does
+  // not diverge.
   EXPECT_LT(r.ate_rel, 0.10);
 }
 
