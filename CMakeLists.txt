@@ -49,6 +49,7 @@ add_subdirectory(src/slam)
 add_subdirectory(src/sim)
 add_subdirectory(src/eval)
 add_subdirectory(src/pipeline)
+add_subdirectory(drivers)
 add_subdirectory(src/app)
 
 if(LUMASLAM_BUILD_TESTS)

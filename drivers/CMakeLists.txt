@@ -1,0 +1,9 @@
+# Hardware sources behind pipeline::FrameSource (DESIGN.md §6). Headers are included as
+# "common/...", "v4l2/...": the drivers/ directory is on the include path of these targets.
+lumaslam_add_library(lumaslam_driver_common SOURCES common/recovery.cpp DEPS lumaslam_core)
+target_include_directories(lumaslam_driver_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
+# V4L2 needs only the kernel's UAPI headers (linux-libc-dev), present wherever libc6-dev is.
+lumaslam_add_library(lumaslam_v4l2
+  SOURCES v4l2/pixel_format.cpp v4l2/v4l2_source.cpp v4l2/probe.cpp
+  DEPS lumaslam_driver_common lumaslam_pipeline fmt::fmt spdlog::spdlog)

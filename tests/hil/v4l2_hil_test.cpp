@@ -1,0 +1,508 @@
+// Hardware-in-the-loop tests of drivers/v4l2 against the kernel's vivid driver. They run inside
+// the VM of scripts/hil.sh (tests/hil/guest.sh sets LUMASLAM_HIL_VIDEO); anywhere else they
+// skip. vivid's own controls inject the faults: dropped buffers (sequence gaps), a buffer with
+// V4L2_BUF_FLAG_ERROR, a fatal streaming error (DQBUF then fails with EIO), a failing STREAMON,
+// the 32-bit sequence wrap, a disconnect, and an unbind/bind of the platform device (an unplug
+// and replug, done by guest.sh when asked).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fcntl.h>
+#include <fstream>
+#include <linux/videodev2.h>
+#include <string>
+#include <sys/ioctl.h>
+#include <thread>
+#include <unistd.h>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "pipeline/alloc_counter.h"
+#include "pipeline/frame.h"
+#include "v4l2/v4l2_source.h"
+
+namespace lumaslam::drivers::v4l2 {
+namespace {
+
+using pipeline::FrameMeta;
+using pipeline::FrameSlot;
+using pipeline::SourceStatus;
+
+const char* videoDevice() {
+  return std::getenv("LUMASLAM_HIL_VIDEO");  // NOLINT(concurrency-mt-unsafe): before threads
+}
+
+#define REQUIRE_DEVICE()                                                           \
+  if (videoDevice() == nullptr) {                                                  \
+    GTEST_SKIP() << "LUMASLAM_HIL_VIDEO is not set: these tests run in the VM of " \
+                    "scripts/hil.sh";                                              \
+  }
+
+std::int64_t nowNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+// A second file descriptor on the device, to press vivid's buttons while the source streams (or
+// is closed, recovering).
+class Controls {
+ public:
+  explicit Controls(const char* dev) : fd_(::open(dev, O_RDWR | O_NONBLOCK | O_CLOEXEC)) {}
+  ~Controls() {
+    if (fd_ >= 0) {
+      ::close(fd_);
+    }
+  }
+  Controls(const Controls&) = delete;
+  Controls& operator=(const Controls&) = delete;
+  Controls(Controls&&) = delete;
+  Controls& operator=(Controls&&) = delete;
+
+  [[nodiscard]] bool open() const { return fd_ >= 0; }
+  // The id of the control called `name` (vivid's names, as VIDIOC_QUERYCTRL gives them), 0 if none.
+  [[nodiscard]] std::uint32_t find(const char* name) const {
+    v4l2_queryctrl q{};
+    q.id = V4L2_CTRL_FLAG_NEXT_CTRL;
+    while (::ioctl(fd_, VIDIOC_QUERYCTRL, &q) == 0) {
+      if (std::strcmp(reinterpret_cast<const char*>(q.name), name) == 0) {
+        return q.id;
+      }
+      q.id |= V4L2_CTRL_FLAG_NEXT_CTRL;
+    }
+    return 0;
+  }
+  bool set(const char* name, std::int32_t value) const {
+    const std::uint32_t id = find(name);
+    v4l2_control c{id, value};
+    return id != 0 && ::ioctl(fd_, VIDIOC_S_CTRL, &c) == 0;
+  }
+
+ private:
+  int fd_;
+};
+
+V4l2Config baseConfig() {
+  V4l2Config c;
+  c.device = videoDevice();
+  c.width = 640;
+  c.height = 480;
+  c.pixel_format = "GREY";
+  c.fps = 25.0;  // the most vivid's webcam input gives at 640x480
+  c.input = 0;   // webcam
+  c.buffers = 4;
+  c.timeout_ms = 1000;
+  c.poll_slice_ms = 50;
+  c.recovery.backoff_initial_ns = 100'000'000;
+  c.recovery.backoff_max_ns = 1'000'000'000;
+  return c;
+}
+
+struct Captured {
+  std::vector<FrameMeta> meta;
+  std::vector<std::int64_t> latency_ns;  // next() returned - t_sensor_ns
+};
+
+// Pulls frames until `n` arrived or `seconds` passed; `each` runs after every frame.
+template <typename Each>
+Captured capture(V4l2Source& src, FrameSlot& slot, std::size_t n, double seconds, Each each) {
+  Captured c;
+  c.meta.reserve(n);
+  c.latency_ns.reserve(n);
+  const std::int64_t end = nowNs() + static_cast<std::int64_t>(seconds * 1e9);
+  while (c.meta.size() < n && nowNs() < end) {
+    Result<SourceStatus> r = src.next(slot);
+    if (!r) {
+      ADD_FAILURE() << r.error().message;
+      break;
+    }
+    if (*r == SourceStatus::EndOfStream) {
+      break;
+    }
+    if (*r == SourceStatus::Frame) {
+      c.latency_ns.push_back(nowNs() - slot.meta.t_sensor_ns);
+      c.meta.push_back(slot.meta);
+      each(c.meta.size());
+    }
+  }
+  return c;
+}
+Captured capture(V4l2Source& src, FrameSlot& slot, std::size_t n, double seconds) {
+  return capture(src, slot, n, seconds, [](std::size_t) {});
+}
+
+std::unique_ptr<V4l2Source> openOrFail(const V4l2Config& cfg) {
+  auto r = V4l2Source::open(cfg);
+  if (!r) {
+    ADD_FAILURE() << r.error().message;
+    return nullptr;
+  }
+  return std::move(*r);
+}
+
+double percentile(std::vector<std::int64_t> v, double p) {
+  if (v.empty()) {
+    return 0.0;
+  }
+  std::sort(v.begin(), v.end());
+  const auto i = static_cast<std::size_t>(std::lround(p * static_cast<double>(v.size() - 1)));
+  return static_cast<double>(v[i]);
+}
+
+// Every frame's FlagDroppedBefore agrees with its sequence jump; returns the frames the jumps
+// say were lost.
+std::uint64_t checkSequences(const std::vector<FrameMeta>& m) {
+  std::uint64_t lost = 0;
+  for (std::size_t i = 1; i < m.size(); ++i) {
+    EXPECT_GT(m[i].sequence, m[i - 1].sequence) << "frame " << i;
+    const std::uint64_t jump = m[i].sequence - m[i - 1].sequence;
+    EXPECT_EQ(jump > 1, m[i].has(pipeline::FlagDroppedBefore)) << "frame " << i << " jump " << jump;
+    lost += jump > 0 ? jump - 1 : 0;
+    EXPECT_GT(m[i].t_sensor_ns, m[i - 1].t_sensor_ns) << "frame " << i;
+  }
+  return lost;
+}
+
+FrameSlot makeSlot() {
+  FrameSlot s;
+  s.raw.resize(640, 480);
+  return s;
+}
+
+TEST(V4l2Hil, CapturesGreyAtTheRequestedRateWithMonotonicTimestamps) {
+  REQUIRE_DEVICE();
+  auto src = openOrFail(baseConfig());
+  ASSERT_TRUE(src);
+  EXPECT_EQ(src->negotiated().driver, "vivid");
+  EXPECT_EQ(src->negotiated().format, PixelFormat::Grey);
+  EXPECT_NEAR(src->negotiated().fps, 25.0, 1e-6);
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  const Captured c = capture(*src, slot, 60, 20.0);
+  ASSERT_EQ(c.meta.size(), 60U);
+  EXPECT_TRUE(src->negotiated().monotonic_timestamps);
+  EXPECT_EQ(checkSequences(c.meta), 0U);
+  const double period_ms =
+      static_cast<double>(c.meta.back().t_sensor_ns - c.meta.front().t_sensor_ns) / 59.0 * 1e-6;
+  EXPECT_NEAR(period_ms, 40.0, 4.0);
+  // The frame is vivid's colour bar pattern, not a blank buffer.
+  double sum = 0.0;
+  double sum2 = 0.0;
+  for (int y = 0; y < 480; ++y) {
+    for (int x = 0; x < 640; ++x) {
+      const double v = slot.raw(x, y);
+      sum += v;
+      sum2 += v * v;
+    }
+  }
+  const double n = 640.0 * 480.0;
+  EXPECT_GT(std::sqrt(sum2 / n - (sum / n) * (sum / n)), 20.0);
+  const V4l2Stats st = src->stats();
+  EXPECT_EQ(st.frames, 60U);
+  EXPECT_EQ(st.gaps + st.buffer_errors + st.timeouts + st.io_errors, 0U);
+  std::printf(
+      "HIL capture: period %.2f ms, latency (driver timestamp -> next() returns) p50 "
+      "%.2f ms p99 %.2f ms over %zu frames\n",
+      period_ms, percentile(c.latency_ns, 0.5) * 1e-6, percentile(c.latency_ns, 0.99) * 1e-6,
+      c.latency_ns.size());
+  RecordProperty("latency_p50_us", static_cast<int>(percentile(c.latency_ns, 0.5) / 1000));
+  RecordProperty("latency_p99_us", static_cast<int>(percentile(c.latency_ns, 0.99) / 1000));
+}
+
+TEST(V4l2Hil, EveryFormatConvertsToTheSameGreyImage) {
+  REQUIRE_DEVICE();
+  std::vector<std::uint8_t> reference;
+  for (const char* f : {"GREY", "Y10", "Y12", "Y16", "YUYV"}) {
+    SCOPED_TRACE(f);
+    V4l2Config cfg = baseConfig();
+    cfg.pixel_format = f;
+    auto src = openOrFail(cfg);
+    ASSERT_TRUE(src);
+    ASSERT_TRUE(src->start());
+    FrameSlot slot = makeSlot();
+    ASSERT_EQ(capture(*src, slot, 3, 10.0).meta.size(), 3U);
+    std::vector<std::uint8_t> img(slot.raw.data(), slot.raw.data() + slot.raw.view().pixelCount());
+    if (reference.empty()) {
+      reference = img;
+      continue;
+    }
+    // vivid draws the same pattern in every format (a moving text line aside): the grey planes
+    // must agree to a few levels (YUYV's Y is limited range, hence correlation, not equality).
+    double sa = 0;
+    double sb = 0;
+    double saa = 0;
+    double sbb = 0;
+    double sab = 0;
+    for (std::size_t i = 0; i < img.size(); ++i) {
+      const double a = reference[i];
+      const double b = img[i];
+      sa += a;
+      sb += b;
+      saa += a * a;
+      sbb += b * b;
+      sab += a * b;
+    }
+    const double n = static_cast<double>(img.size());
+    const double corr = (sab / n - sa / n * sb / n) /
+                        std::sqrt((saa / n - sa / n * sa / n) * (sbb / n - sb / n * sb / n));
+    EXPECT_GT(corr, 0.97);
+  }
+}
+
+TEST(V4l2Hil, WrongSizeFormatOrDeviceIsAClearError) {
+  REQUIRE_DEVICE();
+  V4l2Config cfg = baseConfig();
+  cfg.width = 641;
+  cfg.height = 479;
+  auto r = V4l2Source::open(cfg);
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().kind, ErrorKind::Device);
+  EXPECT_NE(r.error().message.find("the device gives"), std::string::npos) << r.error().message;
+  cfg = baseConfig();
+  cfg.pixel_format = "MJPG";
+  r = V4l2Source::open(cfg);
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().kind, ErrorKind::Usage);
+  cfg = baseConfig();
+  cfg.device = "/dev/video9";
+  r = V4l2Source::open(cfg);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("/dev/video9: cannot open"), std::string::npos);
+  cfg = baseConfig();
+  cfg.device = "/dev/null";
+  r = V4l2Source::open(cfg);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("not a V4L2 device"), std::string::npos) << r.error().message;
+}
+
+TEST(V4l2Hil, GainIsSetAndReadBackPerFrameExposureIsUnknownOnStockVivid) {
+  REQUIRE_DEVICE();
+  V4l2Config cfg = baseConfig();
+  cfg.gain = 40;
+  auto src = openOrFail(cfg);
+  ASSERT_TRUE(src);
+  EXPECT_EQ(src->negotiated().gain_control, "gain");
+  EXPECT_EQ(src->negotiated().exposure_control, "");  // stock vivid has none
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  const Captured c = capture(*src, slot, 30, 10.0, [&](std::size_t i) {
+    if (i == 10) {
+      ASSERT_TRUE(src->setControl(V4L2_CID_GAIN, 90));
+    }
+  });
+  ASSERT_EQ(c.meta.size(), 30U);
+  for (std::size_t i = 0; i < c.meta.size(); ++i) {
+    EXPECT_FALSE(c.meta[i].has(pipeline::FlagGainUnknown));
+    EXPECT_TRUE(c.meta[i].has(pipeline::FlagExposureUnknown));
+    EXPECT_FLOAT_EQ(c.meta[i].analogue_gain, i < 10 ? 40.0F : 90.0F) << "frame " << i;
+  }
+  EXPECT_EQ(src->stats().exposure_unknown, 30U);
+}
+
+TEST(V4l2Hil, DroppedBuffersShowAsCountedFlaggedGaps) {
+  REQUIRE_DEVICE();
+  Controls ctl(videoDevice());
+  ASSERT_TRUE(ctl.open());
+  auto src = openOrFail(baseConfig());
+  ASSERT_TRUE(src);
+  ASSERT_TRUE(ctl.set("Percentage of Dropped Buffers", 40));
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  const Captured c = capture(*src, slot, 40, 20.0);
+  ASSERT_TRUE(ctl.set("Percentage of Dropped Buffers", 0));
+  ASSERT_EQ(c.meta.size(), 40U);
+  const std::uint64_t lost = checkSequences(c.meta);
+  EXPECT_GT(lost, 5U);  // 40 % of ~65 frame periods
+  const V4l2Stats st = src->stats();
+  EXPECT_EQ(st.frames_lost, lost);
+  EXPECT_GT(st.gaps, 0U);
+}
+
+TEST(V4l2Hil, TheDriversSequenceWrapIsContinued) {
+  REQUIRE_DEVICE();
+  Controls ctl(videoDevice());
+  ASSERT_TRUE(ctl.set("Wrap Sequence Number", 1));  // vivid starts 128 frames before 2^32
+  auto src = openOrFail(baseConfig());
+  ASSERT_TRUE(src);
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  const Captured c = capture(*src, slot, 140, 30.0);
+  ASSERT_TRUE(ctl.set("Wrap Sequence Number", 0));
+  ASSERT_EQ(c.meta.size(), 140U);
+  EXPECT_EQ(checkSequences(c.meta), 0U);
+  EXPECT_GE(c.meta.front().sequence, 0xFFFFFF00ULL);
+  EXPECT_GT(c.meta.back().sequence, 0xFFFFFFFFULL);  // past the wrap, still counting up
+}
+
+TEST(V4l2Hil, ABufferFlaggedInErrorIsSkippedAndCounted) {
+  REQUIRE_DEVICE();
+  Controls ctl(videoDevice());
+  auto src = openOrFail(baseConfig());
+  ASSERT_TRUE(src);
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  const Captured c = capture(*src, slot, 20, 10.0, [&](std::size_t i) {
+    if (i == 5) {
+      ASSERT_TRUE(ctl.set("Inject V4L2_BUF_FLAG_ERROR", 1));
+    }
+  });
+  ASSERT_EQ(c.meta.size(), 20U);
+  EXPECT_EQ(checkSequences(c.meta), 1U);  // the errored buffer's frame is missing
+  EXPECT_EQ(src->stats().buffer_errors, 1U);
+  EXPECT_EQ(src->stats().recovery.episodes, 0U);
+}
+
+TEST(V4l2Hil, AFatalStreamingErrorIsRecoveredByReopeningWithBackoff) {
+  REQUIRE_DEVICE();
+  Controls ctl(videoDevice());
+  auto src = openOrFail(baseConfig());
+  ASSERT_TRUE(src);
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  // The fatal error makes DQBUF fail with EIO; the STREAMON error makes the first reopen fail.
+  const Captured c = capture(*src, slot, 30, 20.0, [&](std::size_t i) {
+    if (i == 5) {
+      ASSERT_TRUE(ctl.set("Inject VIDIOC_STREAMON Error", 1));
+      ASSERT_TRUE(ctl.set("Inject Fatal Streaming Error", 1));
+    }
+  });
+  ASSERT_EQ(c.meta.size(), 30U);
+  checkSequences(c.meta);
+  const V4l2Stats st = src->stats();
+  EXPECT_GE(st.io_errors, 1U);
+  EXPECT_EQ(st.recovery.episodes, 1U);
+  EXPECT_EQ(st.recovery.recoveries, 1U);
+  EXPECT_EQ(st.recovery.failed_attempts, 1U);
+  EXPECT_EQ(st.state, DeviceState::Streaming);
+  // The first frame after the outage says frames were lost.
+  const auto after = std::find_if(c.meta.begin() + 5, c.meta.end(), [](const FrameMeta& m) {
+    return m.has(pipeline::FlagDroppedBefore);
+  });
+  EXPECT_NE(after, c.meta.end());
+}
+
+TEST(V4l2Hil, NoFramesForTheTimeoutBudgetReopensTheDevice) {
+  REQUIRE_DEVICE();
+  Controls ctl(videoDevice());
+  V4l2Config cfg = baseConfig();
+  cfg.timeout_ms = 300;
+  cfg.timeouts_before_reopen = 2;
+  auto src = openOrFail(cfg);
+  ASSERT_TRUE(src);
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  ASSERT_EQ(capture(*src, slot, 5, 10.0).meta.size(), 5U);
+  ASSERT_TRUE(ctl.set("Percentage of Dropped Buffers", 100));  // the stream stalls
+  const std::int64_t t0 = nowNs();
+  while (src->stats().recovery.episodes == 0 && nowNs() - t0 < 5'000'000'000) {
+    ASSERT_TRUE(src->next(slot));
+  }
+  ASSERT_TRUE(ctl.set("Percentage of Dropped Buffers", 0));
+  const V4l2Stats mid = src->stats();
+  EXPECT_GE(mid.timeouts, 2U);
+  EXPECT_EQ(mid.recovery.episodes, 1U);
+  EXPECT_GE(static_cast<double>(nowNs() - t0) * 1e-6, 2 * 300.0 - 50.0);
+  ASSERT_EQ(capture(*src, slot, 5, 10.0).meta.size(), 5U);
+  EXPECT_EQ(src->stats().state, DeviceState::Streaming);
+}
+
+TEST(V4l2Hil, TheCapturePathAllocatesNothingPerFrame) {
+  REQUIRE_DEVICE();
+  if (!alloc::available()) {
+    GTEST_SKIP() << "allocation counting is not available in this build (sanitizer)";
+  }
+  auto src = openOrFail(baseConfig());
+  ASSERT_TRUE(src);
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  ASSERT_EQ(capture(*src, slot, 5, 10.0).meta.size(), 5U);  // warm-up
+  const std::uint64_t before = alloc::threadCount();
+  int frames = 0;
+  const std::int64_t end = nowNs() + 10'000'000'000;
+  while (frames < 30 && nowNs() < end) {
+    Result<SourceStatus> r = src->next(slot);
+    if (r && *r == SourceStatus::Frame) {
+      ++frames;
+    }
+  }
+  const std::uint64_t after = alloc::threadCount();
+  EXPECT_EQ(frames, 30);
+  EXPECT_EQ(after - before, 0U);
+}
+
+// Waits (pulling frames) until `done` or `seconds` passed.
+template <typename Done>
+void pullUntil(V4l2Source& src, FrameSlot& slot, double seconds, Done done) {
+  const std::int64_t end = nowNs() + static_cast<std::int64_t>(seconds * 1e9);
+  while (!done() && nowNs() < end) {
+    ASSERT_TRUE(src.next(slot));
+  }
+}
+
+// vivid's Disconnect unregisters the node while it is open (ioctls then fail with ENODEV, and a
+// new open() too) until the last file descriptor closes: a held descriptor keeps the camera
+// "unplugged", closing it plugs it back.
+TEST(V4l2Hil, ADisconnectedDeviceIsReopenedWhenItReturns) {
+  REQUIRE_DEVICE();
+  auto src = openOrFail(baseConfig());
+  ASSERT_TRUE(src);
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  ASSERT_EQ(capture(*src, slot, 5, 10.0).meta.size(), 5U);
+  {
+    Controls hold(videoDevice());
+    ASSERT_TRUE(hold.set("Disconnect", 1));
+    pullUntil(*src, slot, 5.0, [&] { return src->stats().recovery.failed_attempts >= 2; });
+    EXPECT_GE(src->stats().device_lost, 1U);
+    EXPECT_EQ(src->state(), DeviceState::Recovering);
+  }
+  const Captured c = capture(*src, slot, 10, 20.0);
+  ASSERT_EQ(c.meta.size(), 10U);
+  const V4l2Stats st = src->stats();
+  EXPECT_EQ(st.recovery.episodes, 1U);
+  EXPECT_EQ(st.recovery.recoveries, 1U);
+  EXPECT_GE(st.recovery.failed_attempts, 2U);
+  EXPECT_EQ(st.state, DeviceState::Streaming);
+  EXPECT_TRUE(c.meta.front().has(pipeline::FlagDroppedBefore));
+}
+
+// A real unplug: guest.sh unbinds vivid's platform device (the node disappears under the open
+// descriptor, open() then fails with ENOENT) and binds it again 2 s later, when the test asks
+// by creating the request file. The same source object must come back on its own.
+TEST(V4l2Hil, UnbindAndRebindIsRecovered) {
+  REQUIRE_DEVICE();
+  const char* request = std::getenv(  // NOLINT(concurrency-mt-unsafe): single-threaded
+      "LUMASLAM_HIL_REPLUG_REQUEST");
+  if (request == nullptr) {
+    GTEST_SKIP() << "LUMASLAM_HIL_REPLUG_REQUEST not set (guest.sh does the unbind/bind)";
+  }
+  auto src = openOrFail(baseConfig());
+  ASSERT_TRUE(src);
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  ASSERT_EQ(capture(*src, slot, 5, 10.0).meta.size(), 5U);
+  { std::ofstream(request) << "replug\n"; }
+  pullUntil(*src, slot, 10.0, [&] { return src->stats().recovery.failed_attempts >= 2; });
+  EXPECT_GE(src->stats().device_lost, 1U);
+  const Captured c = capture(*src, slot, 10, 30.0);
+  ASSERT_EQ(c.meta.size(), 10U);
+  const V4l2Stats st = src->stats();
+  EXPECT_EQ(st.recovery.episodes, 1U);
+  EXPECT_EQ(st.recovery.recoveries, 1U);
+  EXPECT_GE(st.recovery.failed_attempts, 2U);
+  EXPECT_EQ(st.state, DeviceState::Streaming);
+  EXPECT_TRUE(c.meta.front().has(pipeline::FlagDroppedBefore));
+  EXPECT_GT(c.meta.front().sequence, c.meta.back().sequence - 10);  // continued, not restarted
+  std::printf(
+      "HIL replug: %llu reopen attempts failed while the device was gone, %llu frames "
+      "estimated lost\n",
+      static_cast<unsigned long long>(st.recovery.failed_attempts),
+      static_cast<unsigned long long>(st.frames_lost));
+}
+
+}  // namespace
+}  // namespace lumaslam::drivers::v4l2

@@ -1,0 +1,6 @@
+# Unit tests of drivers/: the pure parts (pixel conversion, the recovery state machine). The
+# device paths are tested against real kernel drivers in tests/hil.
+lumaslam_add_test(drivers_pixel_format_test SOURCES pixel_format_test.cpp DEPS lumaslam_v4l2
+                  LABELS unit)
+lumaslam_add_test(drivers_recovery_test SOURCES recovery_test.cpp DEPS lumaslam_driver_common
+                  LABELS unit)
