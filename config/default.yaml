@@ -71,6 +71,28 @@ slam:
                           # run ahead of the mapping before it waits (a camera's pace allows
                           # about this many during a keyframe's optimisation)
 
+# A live camera (--source v4l2:/dev/videoN). Its intrinsics come from a DSO camera.txt; the
+# pcalib.txt / vignette.png beside that file are what --photometric file uses (docs/CAMERAS.md).
+# camera: /etc/lumaslam/cam0/camera.txt
+v4l2:
+  width: 0                # capture size; 0: the camera file's size
+  height: 0
+  pixel_format: auto      # auto (Y16, Y12, Y10, GREY, YUYV: the first the device offers) or one
+  fps: 30                 # requested frame rate (0: leave the driver's)
+  input: -1               # VIDIOC_S_INPUT index (-1: leave the current input)
+  buffers: 4              # mmap buffers queued in the driver (2..32)
+  exposure: leave         # leave | auto | manual (exposure_us, set at open and after each reopen)
+  exposure_us: 0
+  exposure_unit_us: 0     # µs per unit of V4L2_CID_EXPOSURE (driver-defined; 0 = unknown: frames
+                          # are flagged exposure-unknown); V4L2_CID_EXPOSURE_ABSOLUTE needs none
+  gain: -1                # -1: leave (auto gain as it is); >= 0: auto gain off, this value
+  gain_scale: 1           # frame metadata gain = control value x gain_scale (driver units)
+  timeout_ms: 1000        # no frame for this long is one timeout ...
+  timeouts_before_reopen: 3  # ... and this many in a row close and reopen the device
+  reopen_backoff_ms: 100  # first reopen attempt after a fault (EIO, unplug, timeouts), doubling
+  reopen_backoff_max_ms: 5000
+  max_reopen_attempts: 0  # per fault; 0: keep trying (the service runs on, reporting the state)
+
 player:
   realtime: false         # pace dataset playback at the recorded frame rate (drops instead of lagging)
   max_frames: 0           # 0: the whole sequence

@@ -147,6 +147,8 @@ KVER=$kver
 MODROOT=$modroot
 SHELL_MODE=$shell_mode
 P
+# Extra guest settings (HIL_RUN_SECONDS=..., HIL_SKIP_DRIVER_TESTS=1) from the environment.
+[[ -n ${LUMASLAM_HIL_EXTRA:-} ]] && cat "$LUMASLAM_HIL_EXTRA" >>"$out/params"
 case "$arch" in
   x86_64) machine=(-M q35 -cpu max) ;;
   aarch64) machine=(-M virt -cpu cortex-a72) ;;

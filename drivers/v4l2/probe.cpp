@@ -160,4 +160,20 @@ Result<std::string> describeDevice(const std::string& device) {
   return s;
 }
 
+Result<std::pair<int, int>> currentSize(const std::string& device) {
+  const int fd = ::open(device.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    return deviceError(fmt::format("{}: cannot open: {}", device, errText(errno)));
+  }
+  v4l2_format f{};
+  f.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  const int r = xioctl(fd, VIDIOC_G_FMT, &f);
+  const int err = errno;
+  ::close(fd);
+  if (r < 0) {
+    return deviceError(fmt::format("{}: VIDIOC_G_FMT: {}", device, errText(err)));
+  }
+  return std::make_pair(static_cast<int>(f.fmt.pix.width), static_cast<int>(f.fmt.pix.height));
+}
+
 }  // namespace lumaslam::drivers::v4l2

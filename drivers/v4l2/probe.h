@@ -6,11 +6,15 @@
 // Thread-safety: reentrant (opens its own file descriptor).
 
 #include <string>
+#include <utility>
 
 #include "core/error.h"
 
 namespace lumaslam::drivers::v4l2 {
 
 Result<std::string> describeDevice(const std::string& device);
+
+// The device's current capture size (VIDIOC_G_FMT), for a probe that was given none.
+Result<std::pair<int, int>> currentSize(const std::string& device);
 
 }  // namespace lumaslam::drivers::v4l2

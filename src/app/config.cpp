@@ -281,6 +281,36 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.integer("max_lead", 0, 1000, &cfg.slam.max_lead);
     s.rejectUnknown();
   }
+  top.string("camera", &cfg.camera);
+  {
+    Section s = top.child("v4l2");
+    AppConfig::V4l2& v = cfg.v4l2;
+    s.integer("width", 0, 16384, &v.width);
+    s.integer("height", 0, 16384, &v.height);
+    s.choice<std::string>("pixel_format",
+                          {{"auto", "auto"},
+                           {"GREY", "GREY"},
+                           {"Y10", "Y10"},
+                           {"Y12", "Y12"},
+                           {"Y16", "Y16"},
+                           {"YUYV", "YUYV"}},
+                          &v.pixel_format);
+    s.real("fps", 0.0, 1000.0, &v.fps);
+    s.integer("input", -1, 255, &v.input);
+    s.integer("buffers", 2, 32, &v.buffers);
+    s.choice<std::string>("exposure", {{"leave", "leave"}, {"auto", "auto"}, {"manual", "manual"}},
+                          &v.exposure);
+    s.real("exposure_us", 0.0, 1e8, &v.exposure_us);
+    s.real("exposure_unit_us", 0.0, 1e6, &v.exposure_unit_us);
+    s.real("gain", -1.0, 1e6, &v.gain);
+    s.real("gain_scale", 1e-9, 1e9, &v.gain_scale);
+    s.integer("timeout_ms", 10, 600000, &v.timeout_ms);
+    s.integer("timeouts_before_reopen", 1, 1000, &v.timeouts_before_reopen);
+    s.integer("reopen_backoff_ms", 1, 600000, &v.reopen_backoff_ms);
+    s.integer("reopen_backoff_max_ms", 1, 3600000, &v.reopen_backoff_max_ms);
+    s.integer("max_reopen_attempts", 0, 1000000, &v.max_reopen_attempts);
+    s.rejectUnknown();
+  }
   {
     Section s = top.child("player");
     s.boolean("realtime", &cfg.player.realtime);

@@ -83,6 +83,27 @@ struct AppConfig {
     int max_backlog = 2;  // async, real time: frames behind beyond which tracing is skipped
     int max_lead = 2;     // async, replay: frames the tracking may run ahead of the mapping
   } slam;
+  // A live source's camera: DSO camera.txt (its size is the capture size unless v4l2.width/height
+  // say otherwise); pcalib.txt / vignette.png beside it are the `--photometric file` calibration.
+  std::string camera;
+  struct V4l2 {
+    int width = 0;  // 0: the camera file's
+    int height = 0;
+    std::string pixel_format = "auto";
+    double fps = 30.0;
+    int input = -1;
+    int buffers = 4;
+    std::string exposure = "leave";  // leave | auto | manual
+    double exposure_us = 0.0;
+    double exposure_unit_us = 0.0;
+    double gain = -1.0;
+    double gain_scale = 1.0;
+    int timeout_ms = 1000;
+    int timeouts_before_reopen = 3;
+    int reopen_backoff_ms = 100;
+    int reopen_backoff_max_ms = 5000;
+    int max_reopen_attempts = 0;
+  } v4l2;
   struct Player {
     bool realtime = false;
     std::int64_t max_frames = 0;

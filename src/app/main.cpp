@@ -10,6 +10,7 @@
 
 #include "app/calibrate_command.h"
 #include "app/eval_command.h"
+#include "app/probe_command.h"
 #include "app/run_command.h"
 #include "app/sim_command.h"
 #include "app/subcommand.h"
@@ -30,10 +31,9 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
 
   const std::vector<lumaslam::app::Subcommand> commands = {
-      lumaslam::app::addRunCommand(app),
-      lumaslam::app::addCalibrateCommand(app),
-      lumaslam::app::addSimCommand(app),
-      lumaslam::app::addEvalCommand(app),
+      lumaslam::app::addRunCommand(app),   lumaslam::app::addCalibrateCommand(app),
+      lumaslam::app::addSimCommand(app),   lumaslam::app::addEvalCommand(app),
+      lumaslam::app::addProbeCommand(app),
   };
 
   try {

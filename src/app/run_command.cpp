@@ -15,6 +15,7 @@
 
 #include "app/calibration_files.h"
 #include "app/config.h"
+#include "app/run_input.h"
 #include "app/service_notifier.h"
 #include "app/source_spec.h"
 #include "io/atomic_file.h"
@@ -58,12 +59,12 @@ pipeline::ThreadSpec threadSpec(const std::string& name, const ThreadConfig& t) 
 }
 
 // Decides the photometric correction from the mode and what the dataset brought along.
-Result<pipeline::PhotometricConfig> photometricConfig(PhotometricMode mode, io::Dataset& ds,
+Result<pipeline::PhotometricConfig> photometricConfig(PhotometricMode mode, const RunInput& in,
                                                       std::string* mode_used) {
   pipeline::PhotometricConfig pc;
-  pc.width = ds.width();
-  pc.height = ds.height();
-  const io::PhotometricFiles& files = ds.photometric();
+  pc.width = in.width;
+  pc.height = in.height;
+  const io::PhotometricFiles& files = in.photometric();
   const bool has_files = files.inverse_response.has_value() || files.vignette.has_value();
   switch (mode) {
     case PhotometricMode::Online:
@@ -74,8 +75,9 @@ Result<pipeline::PhotometricConfig> photometricConfig(PhotometricMode mode, io::
       return pc;
     case PhotometricMode::File:
       if (!has_files) {
-        return usageError(fmt::format(
-            "--photometric file: {} has neither pcalib.txt nor vignette.png", ds.path()));
+        return usageError(
+            fmt::format("--photometric file: {} has neither pcalib.txt nor vignette.png{}", in.path,
+                        in.live ? " beside its camera file" : ""));
       }
       break;
     case PhotometricMode::Auto:
@@ -95,7 +97,7 @@ Result<pipeline::PhotometricConfig> photometricConfig(PhotometricMode mode, io::
         const float v = (*files.vignette)(x, y);
         if (!(v > 1e-3F)) {
           return inputError(
-              fmt::format("{}: vignette.png is (near) zero at pixel ({}, {})", ds.path(), x, y));
+              fmt::format("{}: vignette.png is (near) zero at pixel ({}, {})", in.path, x, y));
         }
         inv(x, y) = 1.0F / v;
       }
@@ -299,17 +301,16 @@ int runCommand(const RunOptions& options) {
   if (!spec) {
     return fail(spec.error());
   }
+  // A camera delivers at its own pace: the pipeline runs as for a paced replay (drops instead of
+  // lag, asynchronous mapping).
   if (spec->kind != SourceSpec::Kind::Dataset) {
-    return fail(
-        Error{ErrorKind::Device,
-              fmt::format("--source {}: the {} driver is not in this build yet", source_text,
-                          spec->kind == SourceSpec::Kind::V4l2 ? "V4L2" : "libcamera")});
+    cfg->player.realtime = true;
   }
-  auto dataset = io::openDataset(spec->location);
-  if (!dataset) {
-    return fail(dataset.error());
+  auto input = openRunInput(*spec, *cfg, options.camera_path, cfg->player.realtime);
+  if (!input) {
+    return fail(input.error());
   }
-  io::Dataset& ds = **dataset;
+  RunInput& in = *input;
 
   std::error_code ec;
   std::filesystem::create_directories(options.out_dir, ec);
@@ -319,7 +320,7 @@ int runCommand(const RunOptions& options) {
   }
 
   std::string photometric_mode;
-  auto pc = photometricConfig(cfg->photometric_mode, ds, &photometric_mode);
+  auto pc = photometricConfig(cfg->photometric_mode, in, &photometric_mode);
   if (!pc) {
     return fail(pc.error());
   }
@@ -332,10 +333,10 @@ int runCommand(const RunOptions& options) {
   std::string slam_off_reason;
   if (!cfg->slam.enabled) {
     slam_off_reason = "disabled by slam.enabled";
-  } else if (ds.width() < kSlamMinWidth || ds.height() < kSlamMinHeight) {
+  } else if (in.width < kSlamMinWidth || in.height < kSlamMinHeight) {
     slam_off_reason = fmt::format("{}x{} is too small for the SLAM (needs at least {}x{})",
-                                  ds.width(), ds.height(), kSlamMinWidth, kSlamMinHeight);
-    spdlog::warn("{}: {}; running the pipeline without it", ds.path(), slam_off_reason);
+                                  in.width, in.height, kSlamMinWidth, kSlamMinHeight);
+    spdlog::warn("{}: {}; running the pipeline without it", in.path, slam_off_reason);
   }
   const bool slam = slam_off_reason.empty();
   // The inline calibration changes the tables while the SLAM keeps keyframes corrected with
@@ -348,8 +349,8 @@ int runCommand(const RunOptions& options) {
   // Everything the frame path uses is allocated here, before the first frame.
   pipeline::FramePoolConfig pool_cfg;
   pool_cfg.slots = static_cast<std::uint32_t>(cfg->pipeline.pool_slots);
-  pool_cfg.width = ds.width();
-  pool_cfg.height = ds.height();
+  pool_cfg.width = in.width;
+  pool_cfg.height = in.height;
   pool_cfg.pyramid_levels = cfg->pipeline.pyramid_levels;
   pool_cfg.max_tracks = static_cast<std::uint32_t>(cfg->calibration.max_features) * 2;
   auto pool = pipeline::FramePool::create(pool_cfg);
@@ -371,7 +372,7 @@ int runCommand(const RunOptions& options) {
       return fail(basis.error());
     }
     pipeline::InlineCalibrationConfig icc =
-        inlineCalibrationConfig(*cfg, ds.width(), ds.height(), false);
+        inlineCalibrationConfig(*cfg, in.width, in.height, false);
     // A replay as fast as possible is lossless in the calibration too (deterministic); paced
     // playback behaves like a camera: the calibrator never holds the tracking thread up.
     icc.lossless = icc_lossless;
@@ -379,7 +380,7 @@ int runCommand(const RunOptions& options) {
       return fail(r.error());
     }
     if (cfg->calibration.persist) {
-      auto saved = readSavedCalibration(calib_dir, ds.width(), ds.height());
+      auto saved = readSavedCalibration(calib_dir, in.width, in.height);
       if (!saved) {
         // A broken saved calibration must not stop the service: start from nothing.
         spdlog::warn("calibration: {}; starting from nothing", saved.error().message);
@@ -392,8 +393,7 @@ int runCommand(const RunOptions& options) {
             calib_dir);
       }
       calibration.onValidated([&](const photometric::OnlineCalibrator& cal) {
-        if (auto r =
-                writeCalibrationFolder(calib_dir, cal, cal.exposures(), ds.width(), ds.height());
+        if (auto r = writeCalibrationFolder(calib_dir, cal, cal.exposures(), in.width, in.height);
             !r) {
           spdlog::error("calibration: could not save: {}", r.error().message);
         }
@@ -401,8 +401,8 @@ int runCommand(const RunOptions& options) {
     }
   }
   pipeline::FrontEndConfig fe;
-  fe.width = ds.width();
-  fe.height = ds.height();
+  fe.width = in.width;
+  fe.height = in.height;
   if (online || cfg->features.always || slam) {
     features::TrackerConfig tc;
     tc.orb.max_features = cfg->calibration.max_features;
@@ -428,24 +428,24 @@ int runCommand(const RunOptions& options) {
   int odometry_downscale = 0;
   bool sync_mapping = false;
   if (slam) {
-    const CameraSpec& cam = ds.camera();
+    const CameraSpec& cam = in.camera;
     if (cam.params.size() < 4) {
       return fail(
-          Error{ErrorKind::Input, fmt::format("{}: camera model without fx fy cx cy", ds.path())});
+          Error{ErrorKind::Input, fmt::format("{}: camera model without fx fy cx cy", in.path)});
     }
     if (cam.model != CameraModelKind::Pinhole) {
       spdlog::warn(
           "{}: {} camera: the SLAM uses its pinhole part only (no geometric rectification in "
           "the pipeline yet)",
-          ds.path(), toString(cam.model));
+          in.path, toString(cam.model));
     }
     pipeline::OdometryStageConfig oc;
-    odometry_downscale = slamDownscale(*cfg, ds.width(), ds.height());
+    odometry_downscale = slamDownscale(*cfg, in.width, in.height);
     oc.downscale = odometry_downscale;
-    oc.odometry = odometryConfig(*cfg, ds.width() >> oc.downscale, ds.height() >> oc.downscale);
+    oc.odometry = odometryConfig(*cfg, in.width >> oc.downscale, in.height >> oc.downscale);
     oc.camera = {cam.params[0], cam.params[1], cam.params[2], cam.params[3]};
-    oc.width = ds.width();
-    oc.height = ds.height();
+    oc.width = in.width;
+    oc.height = in.height;
     oc.max_tracks = pool_cfg.max_tracks;
     oc.trusted_calibration = photometric_mode == "file" && cfg->calibration.normalize_exposure;
     oc.photometric = online ? &photometric : nullptr;
@@ -481,10 +481,6 @@ int runCommand(const RunOptions& options) {
     }
   }
 
-  pipeline::PlayerConfig player_cfg;
-  player_cfg.realtime = cfg->player.realtime;
-  pipeline::DatasetPlayer player(ds, player_cfg);
-
   pipeline::RunnerConfig rc;
   rc.ring_capacity = static_cast<std::uint32_t>(cfg->pipeline.ring_capacity);
   // Replaying as fast as possible must not lose frames to scheduling noise; paced (real-time)
@@ -497,7 +493,7 @@ int runCommand(const RunOptions& options) {
   rc.threads.set(threadSpec("mapping", cfg->threads.mapping));
   rc.warmup_frames = static_cast<std::uint64_t>(cfg->pipeline.warmup_frames);
   rc.max_frames = static_cast<std::uint64_t>(cfg->player.max_frames);
-  auto runner = pipeline::Runner::create(**pool, player, stages, rc);
+  auto runner = pipeline::Runner::create(**pool, in.source(), stages, rc);
   if (!runner) {
     return fail(runner.error());
   }
@@ -508,15 +504,15 @@ int runCommand(const RunOptions& options) {
   } else {
     mlock.reason = "disabled by threads.lock_memory";
   }
-  json source = {{"spec", source_text},
-                 {"format", ds.format() == io::DatasetFormat::TumMonoVo ? "tum_monovo" : "euroc"},
-                 {"path", ds.path()},
-                 {"width", ds.width()},
-                 {"height", ds.height()},
-                 {"frames_available", ds.frames().size()}};
-  spdlog::info("{}: {} frames {}x{}, photometric {}, {}", ds.path(), ds.frames().size(), ds.width(),
-               ds.height(), photometric_mode,
-               cfg->player.realtime ? "real-time pacing" : "as fast as possible");
+  json source = in.describe(source_text);
+  if (in.live) {
+    spdlog::info("{}: camera {}x{}, photometric {}", in.path, in.width, in.height,
+                 photometric_mode);
+  } else {
+    spdlog::info("{}: {} frames {}x{}, photometric {}, {}", in.path, in.frames_available, in.width,
+                 in.height, photometric_mode,
+                 cfg->player.realtime ? "real-time pacing" : "as fast as possible");
+  }
 
   const auto t0 = std::chrono::steady_clock::now();
   if (online) {
@@ -531,7 +527,9 @@ int runCommand(const RunOptions& options) {
     return fail(r.error());
   }
   ServiceNotifier notifier = ServiceNotifier::fromEnvironment();
-  notifier.ready(fmt::format("running: {} ({} frames)", source_text, ds.frames().size()));
+  notifier.ready(in.live
+                     ? fmt::format("running: {}", source_text)
+                     : fmt::format("running: {} ({} frames)", source_text, in.frames_available));
   // The watchdog also watches the calibration thread (last entry).
   std::vector<std::uint64_t> beats((*runner)->threadCount() + (online ? 1 : 0));
   const bool progress = !options.quiet && cfg->progress_interval_s > 0;
@@ -567,8 +565,9 @@ int runCommand(const RunOptions& options) {
         printed_progress = true;
         const auto s = (*runner)->stats();
         const double el = std::chrono::duration<double>(now - t0).count();
-        std::fprintf(stderr, "\rframes %llu/%zu  %.1f fps  dropped %llu   ",
-                     static_cast<unsigned long long>(s.frames_in), ds.frames().size(),
+        std::fprintf(stderr, "\rframes %llu/%s  %.1f fps  dropped %llu   ",
+                     static_cast<unsigned long long>(s.frames_in),
+                     in.live ? "live" : std::to_string(in.frames_available).c_str(),
                      el > 0 ? static_cast<double>(s.frames_in) / el : 0.0,
                      static_cast<unsigned long long>(s.droppedTotal()));
       }
@@ -587,6 +586,9 @@ int runCommand(const RunOptions& options) {
     notifier.stopping("stopping: writing outputs");
   }
   json j = statsJson(stats, source, photometric_mode, **pool, mlock, rc.warmup_frames, wall_s);
+  if (in.live) {
+    j["source"]["driver"] = in.driverStats();
+  }
   j["photometric"] = {{"normalize_exposure", cfg->calibration.normalize_exposure},
                       {"tables_swapped", photometric.swaps()},
                       {"last_tables_version", photometric.current().version}};
@@ -625,7 +627,7 @@ int runCommand(const RunOptions& options) {
         {"enabled", true},
         {"preset", cfg->slam.preset},
         {"resolution",
-         fmt::format("{}x{}", ds.width() >> odometry_downscale, ds.height() >> odometry_downscale)},
+         fmt::format("{}x{}", in.width >> odometry_downscale, in.height >> odometry_downscale)},
         {"state", direct::toString(od.state())},
         {"initializing_frames", c.initializing},
         {"initialized_at_frame",
@@ -674,7 +676,7 @@ int runCommand(const RunOptions& options) {
   if (online) {
     const photometric::OnlineCalibrator& cal = calibration.calibrator();
     const pipeline::CalibrationSnapshot snap = calibration.snapshot();
-    json c = calibrationJson(cal, ds.width(), ds.height());
+    json c = calibrationJson(cal, in.width, in.height);
     c["started_from_saved"] = had_saved_calibration;
     c["feed"] = {{"lossless", icc_lossless},
                  {"offered", snap.frames_offered},
@@ -693,7 +695,7 @@ int runCommand(const RunOptions& options) {
     const bool validated = cal.state() == photometric::CalibrationState::Validated;
     const bool keep_saved = had_saved_calibration && cal.stats().reopened == 0;
     if (cal.model().has_estimate && (validated || !keep_saved)) {
-      if (auto r = writeCalibrationFolder(calib_dir, cal, cal.exposures(), ds.width(), ds.height());
+      if (auto r = writeCalibrationFolder(calib_dir, cal, cal.exposures(), in.width, in.height);
           !r) {
         return fail(r.error());
       }
@@ -736,6 +738,9 @@ Subcommand addRunCommand(CLI::App& app) {
                   "(default: the config's 'source:' key)");
   run->add_option("--config", parsed->opts.config_path,
                   "YAML file overriding keys of config/default.yaml");
+  run->add_option("--camera", parsed->opts.camera_path,
+                  "a camera's intrinsics (DSO camera.txt; pcalib.txt / vignette.png beside it are "
+                  "its photometric files), for v4l2: sources (default: the config's 'camera:')");
   run->add_option("--out", parsed->opts.out_dir, "output directory (created if missing)")
       ->capture_default_str();
   run->add_option("--photometric", parsed->photometric,

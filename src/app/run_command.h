@@ -14,6 +14,7 @@ namespace lumaslam::app {
 struct RunOptions {
   std::string source;       // dataset:PATH | v4l2:/dev/videoN | libcamera:ID
   std::string config_path;  // empty: built-in defaults
+  std::string camera_path;  // a live source's camera.txt; empty: the config's `camera:` key
   std::string out_dir = "out";
   std::optional<std::string> photometric;  // overrides photometric.mode
   bool realtime = false;                   // overrides player.realtime when set

@@ -1,7 +1,8 @@
 #!/bin/busybox sh
 # Runs inside the HIL VM (tests/hil/init.sh), outside the target root $R: busybox's modprobe
 # loads the kernel's modules; the project's binaries run in $R (chroot) at their own paths.
-# Exit status: 0 when every step passed. Results and logs go to $OUT (BUILD/hil-ARCH).
+# Exit status: 0 when every step passed. Results and logs go to $OUT (BUILD/hil-ARCH): the
+# binaries see it there, this script (outside the root) as $R$OUT.
 set -u
 inroot() { chroot "$R" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/tmp "$@"; }
 uptime_s() { cut -d' ' -f1 /proc/uptime; }
@@ -34,11 +35,43 @@ rm -f "$R$REQ" /tmp/hil-tests-done
   echo vivid.0 >$PDEV/bind && step "vivid.0 bound again: $(ls /dev/video* 2>&1)" || step "bind failed"
 ) &
 watcher=$!
-inroot env LUMASLAM_HIL_VIDEO=/dev/video0 LUMASLAM_HIL_REPLUG_REQUEST=$REQ \
+[ -n "${HIL_SKIP_DRIVER_TESTS:-}" ] || inroot env LUMASLAM_HIL_VIDEO=/dev/video0 LUMASLAM_HIL_REPLUG_REQUEST=$REQ \
   "$BUILD/tests/hil/hil_v4l2_test" --gtest_output="xml:$OUT/hil_v4l2_test.xml"
 check hil_v4l2_test $?
 touch /tmp/hil-tests-done
 wait $watcher 2>/dev/null
+
+# The command-line tools on the device.
+LUMASLAM=$BUILD/src/app/lumaslam
+inroot "$LUMASLAM" probe --source v4l2:/dev/video0 --size 640x480 --frames 5 >"$R$OUT/probe.txt" 2>&1
+st=$?
+grep -q "^capture: " "$R$OUT/probe.txt" && [ "$(grep -c '^  [0-9]' "$R$OUT/probe.txt")" -ge 5 ] || st=1
+check "lumaslam probe" $st
+
+# lumaslam run on the camera for a few seconds, stopped by SIGTERM as systemd would: exit 0 and
+# complete outputs.
+RUN_OUT=$OUT/run
+# Not through inroot(): a backgrounded function is a subshell, and SIGTERM must reach lumaslam.
+chroot "$R" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/tmp "$LUMASLAM" run --source v4l2:/dev/video0 --camera "$SRC/tests/hil/vivid/camera.txt" \
+  --config "$SRC/tests/hil/vivid/run.yaml" --photometric online --out "$RUN_OUT" --quiet \
+  >"$R$OUT/run.log" 2>&1 &
+pid=$!
+sleep "${HIL_RUN_SECONDS:-15}"
+kill -TERM $pid
+wait $pid
+st=$?
+[ $st -eq 0 ] || step "run: exit status $st"
+for f in stats.json trajectory.txt keyframes.txt map.ply; do
+  [ -f "$R$RUN_OUT/$f" ] || { step "run: $f missing"; st=1; }
+done
+tr -d ' \n' <"$R$RUN_OUT/stats.json" >/tmp/stats.min 2>/dev/null
+grep -q '"stopped_by_signal":15' /tmp/stats.min || { step "run: not stopped by SIGTERM"; st=1; }
+frames=$(sed -n 's/.*"frames":{[^}]*"in":\([0-9]*\).*/\1/p' /tmp/stats.min)
+[ "${frames:-0}" -ge 50 ] || { step "run: only ${frames:-0} frames in"; st=1; }
+grep -q '"driver":{[^}]*"frames":' /tmp/stats.min || { step "run: no driver stats"; st=1; }
+grep -q '"source_thread":0' /tmp/stats.min || { step "run: the camera thread allocated after warm-up"; st=1; }
+step "run: ${frames:-0} frames in $(cat "$R$OUT/run.log" | tail -1)"
+check "lumaslam run --source v4l2 (SIGTERM after ${HIL_RUN_SECONDS:-15} s)" $st
 
 step "done: $fails failed"
 [ $fails -eq 0 ]

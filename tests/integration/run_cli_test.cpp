@@ -132,10 +132,35 @@ TEST_F(RunCli, BadSourceKindIsUsageError) {
   EXPECT_THAT(o.err, HasSubstr("expected dataset:PATH"));
 }
 
-TEST_F(RunCli, CameraSourceWithoutDriverIsDeviceError) {
-  const Outcome o = run({"run", "--source", "v4l2:/dev/video0"});
+// A camera source on a machine without the camera: every failure is one line naming the device
+// or file, with the exit code of DESIGN.md §8. (Capture itself is tested against the kernel's
+// vivid driver in tests/hil.)
+TEST_F(RunCli, CameraSourceWithoutItsIntrinsicsIsUsageError) {
+  const Outcome o = run({"run", "--source", "v4l2:/dev/video9", "--out", (dir_ / "o").string()});
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_THAT(o.err, HasSubstr("v4l2:/dev/video9: a camera needs its intrinsics: give --camera"));
+}
+
+TEST_F(RunCli, MissingOrWrongCameraDeviceIsDeviceErrorNamingIt) {
+  const fs::path cam = dir_ / "camera.txt";
+  std::ofstream(cam) << "Pinhole 500 500 319.5 239.5 0\n640 480\nnone\n640 480\n";
+  Outcome o = run({"run", "--source", "v4l2:/dev/video9", "--camera", cam.string(), "--out",
+                   (dir_ / "o").string()});
   EXPECT_EQ(o.exit_code, 4);
-  EXPECT_THAT(o.err, HasSubstr("V4L2"));
+  EXPECT_THAT(o.err, HasSubstr("/dev/video9: cannot open"));
+  o = run({"run", "--source", "v4l2:/dev/null", "--camera", cam.string(), "--out",
+           (dir_ / "o").string()});
+  EXPECT_EQ(o.exit_code, 4);
+  EXPECT_THAT(o.err, HasSubstr("/dev/null: not a V4L2 device"));
+  o = run({"run", "--source", "v4l2:/dev/video9", "--camera", (dir_ / "nope.txt").string()});
+  EXPECT_EQ(o.exit_code, 3);
+  EXPECT_THAT(o.err, HasSubstr("nope.txt"));
+  o = run({"run", "--source", "libcamera:0"});
+  EXPECT_EQ(o.exit_code, 4);
+  EXPECT_THAT(o.err, HasSubstr("libcamera"));
+  o = run({"probe", "--source", "v4l2:/dev/null"});
+  EXPECT_EQ(o.exit_code, 4);
+  EXPECT_THAT(o.err, HasSubstr("/dev/null: not a V4L2 device"));
 }
 
 TEST_F(RunCli, BrokenConfigIsUsageErrorNamingKeyAndLine) {

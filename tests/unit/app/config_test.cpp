@@ -53,6 +53,26 @@ TEST(Config, UnknownKeyNamesFileLineAndKey) {
   EXPECT_THAT(e, HasSubstr("unknown key 'pipeline.pool_slotz'"));
 }
 
+TEST(Config, CameraSectionParsesAndRejectsWhatTheDriverCannotDo) {
+  auto cfg = parseConfig(
+      "camera: /etc/lumaslam/cam0/camera.txt\n"
+      "v4l2:\n  pixel_format: Y16\n  fps: 60\n  exposure: manual\n  exposure_us: 8000\n"
+      "  gain: 12\n  max_reopen_attempts: 5\n",
+      "user.yaml", defaults());
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_EQ(cfg->camera, "/etc/lumaslam/cam0/camera.txt");
+  EXPECT_EQ(cfg->v4l2.pixel_format, "Y16");
+  EXPECT_DOUBLE_EQ(cfg->v4l2.fps, 60.0);
+  EXPECT_EQ(cfg->v4l2.exposure, "manual");
+  EXPECT_DOUBLE_EQ(cfg->v4l2.exposure_us, 8000.0);
+  EXPECT_DOUBLE_EQ(cfg->v4l2.gain, 12.0);
+  EXPECT_EQ(cfg->v4l2.max_reopen_attempts, 5);
+  EXPECT_EQ(cfg->v4l2.buffers, defaults().v4l2.buffers);
+  EXPECT_THAT(errorOf("v4l2:\n  pixel_format: MJPG\n"), HasSubstr("v4l2.pixel_format"));
+  EXPECT_THAT(errorOf("v4l2:\n  buffers: 1\n"), HasSubstr("v4l2.buffers"));
+  EXPECT_THAT(errorOf("v4l2:\n  exposure: sometimes\n"), HasSubstr("v4l2.exposure"));
+}
+
 TEST(Config, UnknownTopLevelSection) {
   EXPECT_THAT(errorOf("trackin:\n  x: 1\n"), HasSubstr("unknown key 'trackin'"));
 }

@@ -1,0 +1,184 @@
+#include "app/run_input.h"
+
+#include <filesystem>
+#include <system_error>
+#include <utility>
+
+#include <fmt/format.h>
+
+#include "io/camera_file.h"
+#include "io/photometric_files.h"
+
+namespace lumaslam::app {
+
+using nlohmann::json;
+
+pipeline::FrameSource& RunInput::source() const {
+  if (v4l2) {
+    return *v4l2;
+  }
+  return *player;
+}
+
+json RunInput::describe(const std::string& spec_text) const {
+  if (v4l2) {
+    const drivers::v4l2::V4l2Negotiated& n = v4l2->negotiated();
+    return {{"spec", spec_text},
+            {"format", "v4l2"},
+            {"path", path},
+            {"width", width},
+            {"height", height},
+            {"frames_available", nullptr},
+            {"v4l2",
+             {{"driver", n.driver},
+              {"card", n.card},
+              {"bus", n.bus},
+              {"pixel_format", drivers::v4l2::toString(n.format)},
+              {"bytes_per_line", n.bytes_per_line},
+              {"fps", n.fps > 0.0 ? json(n.fps) : json(nullptr)},
+              {"buffers", n.buffers},
+              {"exposure_control",
+               n.exposure_control.empty() ? json(nullptr) : json(n.exposure_control)},
+              {"gain_control", n.gain_control.empty() ? json(nullptr) : json(n.gain_control)}}}};
+  }
+  return {{"spec", spec_text},
+          {"format", dataset->format() == io::DatasetFormat::TumMonoVo ? "tum_monovo" : "euroc"},
+          {"path", path},
+          {"width", width},
+          {"height", height},
+          {"frames_available", frames_available}};
+}
+
+json RunInput::driverStats() const {
+  if (!v4l2) {
+    return nullptr;
+  }
+  const drivers::v4l2::V4l2Stats s = v4l2->stats();
+  return {{"state", drivers::toString(s.state)},
+          {"frames", s.frames},
+          {"gaps", s.gaps},
+          {"frames_lost", s.frames_lost},
+          {"buffer_errors", s.buffer_errors},
+          {"short_buffers", s.short_buffers},
+          {"timeouts", s.timeouts},
+          {"io_errors", s.io_errors},
+          {"device_lost", s.device_lost},
+          {"timestamps_substituted", s.timestamps_substituted},
+          {"exposure_unknown", s.exposure_unknown},
+          {"monotonic_timestamps", v4l2->negotiated().monotonic_timestamps},
+          {"recovery",
+           {{"episodes", s.recovery.episodes},
+            {"attempts", s.recovery.attempts},
+            {"failed_attempts", s.recovery.failed_attempts},
+            {"recoveries", s.recovery.recoveries}}}};
+}
+
+drivers::v4l2::V4l2Config v4l2Config(const AppConfig& cfg, const std::string& device, int width,
+                                     int height) {
+  const AppConfig::V4l2& v = cfg.v4l2;
+  drivers::v4l2::V4l2Config c;
+  c.device = device;
+  c.width = width;
+  c.height = height;
+  c.pixel_format = v.pixel_format;
+  c.fps = v.fps;
+  c.input = v.input;
+  c.buffers = v.buffers;
+  c.exposure_mode = v.exposure;
+  c.exposure_us = v.exposure_us;
+  c.exposure_unit_us = v.exposure_unit_us;
+  c.gain = v.gain;
+  c.gain_scale = v.gain_scale;
+  c.timeout_ms = v.timeout_ms;
+  c.timeouts_before_reopen = v.timeouts_before_reopen;
+  c.recovery.backoff_initial_ns = static_cast<std::int64_t>(v.reopen_backoff_ms) * 1'000'000;
+  c.recovery.backoff_max_ns = static_cast<std::int64_t>(v.reopen_backoff_max_ms) * 1'000'000;
+  c.max_reopen_attempts = static_cast<std::uint32_t>(v.max_reopen_attempts);
+  return c;
+}
+
+namespace {
+
+Result<RunInput> openDatasetInput(const SourceSpec& spec, bool realtime) {
+  auto dataset = io::openDataset(spec.location);
+  if (!dataset) {
+    return tl::unexpected(dataset.error());
+  }
+  RunInput in;
+  in.dataset = std::move(*dataset);
+  in.path = in.dataset->path();
+  in.width = in.dataset->width();
+  in.height = in.dataset->height();
+  in.camera = in.dataset->camera();
+  in.frames_available = in.dataset->frames().size();
+  pipeline::PlayerConfig pc;
+  pc.realtime = realtime;
+  in.player = std::make_unique<pipeline::DatasetPlayer>(*in.dataset, pc);
+  return in;
+}
+
+Result<RunInput> openV4l2Input(const SourceSpec& spec, const AppConfig& cfg,
+                               const std::string& camera_override) {
+  const std::string camera_path = !camera_override.empty() ? camera_override : cfg.camera;
+  if (camera_path.empty()) {
+    return usageError(fmt::format(
+        "v4l2:{}: a camera needs its intrinsics: give --camera camera.txt (DSO format) or a "
+        "'camera:' key in the --config file",
+        spec.location));
+  }
+  auto cam = io::readCameraFile(camera_path);
+  if (!cam) {
+    return tl::unexpected(cam.error());
+  }
+  RunInput in;
+  in.live = true;
+  in.path = spec.location;
+  in.camera = *cam;
+  in.width = cfg.v4l2.width > 0 ? cfg.v4l2.width : cam->width;
+  in.height = cfg.v4l2.height > 0 ? cfg.v4l2.height : cam->height;
+  if (in.width != cam->width || in.height != cam->height) {
+    return usageError(fmt::format("{}: the camera file is {}x{}, v4l2.width/height ask for {}x{}",
+                                  camera_path, cam->width, cam->height, in.width, in.height));
+  }
+  // The calibration folder's photometric files, as a TUM monoVO folder would have them.
+  const std::filesystem::path dir = std::filesystem::path(camera_path).parent_path();
+  std::error_code ec;
+  if (const auto p = (dir / "pcalib.txt").string(); std::filesystem::exists(p, ec)) {
+    auto g = io::readPcalib(p);
+    if (!g) {
+      return tl::unexpected(g.error());
+    }
+    in.live_photometric.inverse_response = *g;
+  }
+  if (const auto p = (dir / "vignette.png").string(); std::filesystem::exists(p, ec)) {
+    auto v = io::readVignette(p, in.width, in.height);
+    if (!v) {
+      return tl::unexpected(v.error());
+    }
+    in.live_photometric.vignette = std::move(*v);
+  }
+  auto src = drivers::v4l2::V4l2Source::open(v4l2Config(cfg, spec.location, in.width, in.height));
+  if (!src) {
+    return tl::unexpected(src.error());
+  }
+  in.v4l2 = std::move(*src);
+  return in;
+}
+
+}  // namespace
+
+Result<RunInput> openRunInput(const SourceSpec& spec, const AppConfig& cfg,
+                              const std::string& camera_path, bool realtime) {
+  switch (spec.kind) {
+    case SourceSpec::Kind::Dataset:
+      return openDatasetInput(spec, realtime);
+    case SourceSpec::Kind::V4l2:
+      return openV4l2Input(spec, cfg, camera_path);
+    case SourceSpec::Kind::Libcamera:
+      break;
+  }
+  return deviceError(
+      fmt::format("libcamera:{}: the libcamera driver is not in this build yet", spec.location));
+}
+
+}  // namespace lumaslam::app

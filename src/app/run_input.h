@@ -1,0 +1,59 @@
+#pragma once
+// What `lumaslam run` reads from: a recorded dataset (through the DatasetPlayer) or a live V4L2
+// camera (drivers/v4l2), behind the one FrameSource interface, with what the rest of the run
+// needs to know about it: the frame size, the camera intrinsics, the photometric files (if any)
+// and a description for stats.json.
+//
+// A live camera's intrinsics come from a DSO camera.txt (`--camera` or the `camera:` key); the
+// capture size is that file's unless v4l2.width/height say otherwise (then they must agree);
+// pcalib.txt / vignette.png beside the camera file are its `--photometric file` calibration.
+//
+// Thread-safety: thread-bound (the run command's main thread; the source itself then runs on
+// the Runner's source thread).
+
+#include <cstddef>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "app/config.h"
+#include "app/source_spec.h"
+#include "core/camera_spec.h"
+#include "core/error.h"
+#include "io/dataset.h"
+#include "pipeline/dataset_player.h"
+#include "v4l2/v4l2_source.h"
+
+namespace lumaslam::app {
+
+struct RunInput {
+  bool live = false;  // a camera: frames come at its pace (real time, drops instead of lag)
+  std::string path;   // dataset folder or device node
+  int width = 0;
+  int height = 0;
+  CameraSpec camera;
+  io::PhotometricFiles live_photometric;  // a live source's (the dataset keeps its own)
+  std::size_t frames_available = 0;       // dataset frames; 0 for a live source
+  std::unique_ptr<io::Dataset> dataset;
+  std::unique_ptr<pipeline::DatasetPlayer> player;
+  std::unique_ptr<drivers::v4l2::V4l2Source> v4l2;
+
+  [[nodiscard]] pipeline::FrameSource& source() const;
+  [[nodiscard]] const io::PhotometricFiles& photometric() const {
+    return dataset ? dataset->photometric() : live_photometric;
+  }
+  // The source's static facts (kind, path, size, format, ...), for stats.json "source".
+  [[nodiscard]] nlohmann::json describe(const std::string& spec_text) const;
+  // The driver's counters after the run (null for a dataset).
+  [[nodiscard]] nlohmann::json driverStats() const;
+};
+
+// The V4L2 settings of the config for `device`, at `width` x `height`.
+drivers::v4l2::V4l2Config v4l2Config(const AppConfig& cfg, const std::string& device, int width,
+                                     int height);
+
+// Opens the source. `camera_path` overrides the config's `camera:` key (empty: keep it).
+Result<RunInput> openRunInput(const SourceSpec& spec, const AppConfig& cfg,
+                              const std::string& camera_path, bool realtime);
+
+}  // namespace lumaslam::app
