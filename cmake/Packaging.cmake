@@ -21,7 +21,7 @@ set(LUMASLAM_INSTALL_UDEVRULESDIR "/lib/udev/rules.d" CACHE PATH "udev rules dir
 set(LUMASLAM_INSTALL_DOCDIR "share/doc/lumaslam") # below the prefix (/usr)
 
 install(FILES ${PROJECT_SOURCE_DIR}/config/default.yaml ${PROJECT_SOURCE_DIR}/config/camera-example.yaml
-              ${PROJECT_SOURCE_DIR}/config/board-4core.yaml
+              ${PROJECT_SOURCE_DIR}/config/camera-example.txt ${PROJECT_SOURCE_DIR}/config/board-4core.yaml
         DESTINATION ${LUMASLAM_INSTALL_CONFDIR} PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
 install(FILES ${PROJECT_SOURCE_DIR}/systemd/lumaslam.service ${PROJECT_SOURCE_DIR}/systemd/lumaslam@.service
         DESTINATION ${LUMASLAM_INSTALL_UNITDIR})
@@ -120,7 +120,7 @@ set(CPACK_DEBIAN_PACKAGE_DEPENDS "${_deb_depends}")
 # Maintainer scripts and conffiles (every file under /etc/lumaslam: dpkg keeps local changes on
 # upgrade and asks before replacing a changed one).
 set(_conffiles "")
-foreach(f default.yaml camera-example.yaml board-4core.yaml)
+foreach(f default.yaml camera-example.yaml camera-example.txt board-4core.yaml)
   string(APPEND _conffiles "${LUMASLAM_INSTALL_CONFDIR}/${f}\n")
 endforeach()
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/packaging/conffiles "${_conffiles}")

@@ -6,6 +6,9 @@
 #   4. `file` must report lumaslam as an aarch64 ELF; under qemu the aarch64 lumaslam renders a
 #      short simulated sequence and `run` plays it into valid outputs (end to end on the target)
 #   5. ctest --preset aarch64: the unit tests under qemu-aarch64
+#   6. scripts/hil.sh aarch64: the drivers' HIL tests and `lumaslam run` on an emulated arm64
+#      board (qemu-system-aarch64 -M virt, Debian's arm64 kernel, vivid); skipped with the reason
+#      where qemu-system-arm or the kernel package cannot be had
 # Options: --no-tests (steps 1-4), --jobs N (build jobs; default: the preset's).
 # Prints the wall time of every step.
 set -euo pipefail
@@ -60,6 +63,15 @@ echo "aarch64 end to end: sim 30 frames + run -> $smoke/run/stats.json"
 if [[ $tests -eq 1 ]]; then
   step "unit tests under qemu-aarch64 (ctest --preset aarch64)"
   ctest --preset aarch64
+  step "hardware-in-the-loop on an emulated arm64 board (scripts/hil.sh aarch64)"
+  rc=0
+  bash scripts/hil.sh aarch64 build/aarch64 || rc=$?
+  if [[ $rc -eq 77 ]]; then
+    echo "SKIPPED: aarch64 HIL (reason above)"
+  elif [[ $rc -ne 0 ]]; then
+    echo "lumaslam: aarch64 HIL failed (build/aarch64/hil-aarch64/guest.log)" >&2
+    exit 1
+  fi
 fi
 step "cross build passed"
 steps_summary

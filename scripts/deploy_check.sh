@@ -39,7 +39,8 @@ deb_version=$version-$deb_release
 # package contents).
 expected_files=(
   /usr/bin/lumaslam
-  /etc/lumaslam/default.yaml /etc/lumaslam/camera-example.yaml /etc/lumaslam/board-4core.yaml
+  /etc/lumaslam/default.yaml /etc/lumaslam/camera-example.yaml /etc/lumaslam/camera-example.txt
+  /etc/lumaslam/board-4core.yaml
   /lib/systemd/system/lumaslam.service /lib/systemd/system/lumaslam@.service
   /usr/lib/sysusers.d/lumaslam.conf /lib/udev/rules.d/60-lumaslam-gpio.rules
   /usr/share/doc/lumaslam/copyright /usr/share/doc/lumaslam/changelog.Debian.gz

@@ -2,14 +2,15 @@
 # The whole test suite, as CI runs it (.ci/run calls exactly this):
 #   1. installs missing Debian packages (scripts/deps.sh)
 #   2. format check (clang-format) over every tracked C++ file
-#   3. dev build (warnings as errors) + every ctest test (unit, integration; hil skips with 77
-#      where the VM tooling is absent)
+#   3. dev build (warnings as errors) + every ctest test (unit, integration, and hil: the V4L2
+#      driver and `lumaslam run` against the kernel's vivid in an x86_64 VM, scripts/hil.sh;
+#      skipped with the reason where qemu or the kernel package cannot be had)
 #   4. clang-tidy over src/, tests/ and bench/
 #   5. ASan+UBSan build + every unit and integration test
 #   6. TSan build of the threaded tests (label tsan) + those tests
 #   7. aarch64 cross build (scripts/cross.sh): arm64 sysroot cached in ~/.cache/lumaslam, `file`
 #      check, the aarch64 binary's sim + run end to end under qemu-aarch64, and every unit test
-#      under qemu-aarch64 (ctest --preset aarch64)
+#      under qemu-aarch64 (ctest --preset aarch64), and the HIL tests on an emulated arm64 board
 #   8. deployment (scripts/deploy_check.sh, root only): systemd-analyze verify/security of the
 #      units, .deb for amd64 (and arm64 after step 7), lintian, install into a fresh Debian root,
 #      the units run under systemd in systemd-nspawn (READY, watchdog, SIGTERM drain, restarts)

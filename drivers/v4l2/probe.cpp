@@ -100,11 +100,19 @@ Result<std::string> describeDevice(const std::string& device) {
                  reinterpret_cast<const char*>(cap.driver), reinterpret_cast<const char*>(cap.card),
                  reinterpret_cast<const char*>(cap.bus_info), (cap.version >> 16U) & 0xFFU,
                  (cap.version >> 8U) & 0xFFU, cap.version & 0xFFU);
-  fmt::format_to(out, "  capture {}, multi-planar {}, streaming {}, requests {}\n",
+  // REQBUFS with count 0 frees nothing on an idle device and reports the queue's capabilities
+  // (whether per-frame controls can go through the Request API).
+  v4l2_requestbuffers rb{};
+  rb.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  rb.memory = V4L2_MEMORY_MMAP;
+  const bool rb_ok = (caps & V4L2_CAP_VIDEO_CAPTURE) != 0U && xioctl(fd, VIDIOC_REQBUFS, &rb) == 0;
+  fmt::format_to(out, "  capture {}, multi-planar {}, streaming {}, request API {}\n",
                  (caps & V4L2_CAP_VIDEO_CAPTURE) != 0U ? "yes" : "no",
                  (caps & V4L2_CAP_VIDEO_CAPTURE_MPLANE) != 0U ? "yes" : "no",
                  (caps & V4L2_CAP_STREAMING) != 0U ? "yes" : "no",
-                 (caps & V4L2_CAP_IO_MC) != 0U ? "media-controller" : "see media device");
+                 !rb_ok                                                     ? "unknown"
+                 : (rb.capabilities & V4L2_BUF_CAP_SUPPORTS_REQUESTS) != 0U ? "yes"
+                                                                            : "no");
 
   s += "  inputs:\n";
   v4l2_input in{};

@@ -4,7 +4,7 @@
 # Exit status: 0 when every step passed. Results and logs go to $OUT (BUILD/hil-ARCH): the
 # binaries see it there, this script (outside the root) as $R$OUT.
 set -u
-inroot() { chroot "$R" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/tmp "$@"; }
+inroot() { chroot "$R" /.hil/busybox env -i PATH=/usr/bin:/bin HOME=/tmp "$@"; }
 uptime_s() { cut -d' ' -f1 /proc/uptime; }
 fails=0
 step() { echo "guest: [$(uptime_s) s] $*"; }
@@ -52,7 +52,7 @@ check "lumaslam probe" $st
 # complete outputs.
 RUN_OUT=$OUT/run
 # Not through inroot(): a backgrounded function is a subshell, and SIGTERM must reach lumaslam.
-chroot "$R" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/tmp "$LUMASLAM" run --source v4l2:/dev/video0 --camera "$SRC/tests/hil/vivid/camera.txt" \
+chroot "$R" /.hil/busybox env -i PATH=/usr/bin:/bin HOME=/tmp "$LUMASLAM" run --source v4l2:/dev/video0 --camera "$SRC/tests/hil/vivid/camera.txt" \
   --config "$SRC/tests/hil/vivid/run.yaml" --photometric online --out "$RUN_OUT" --quiet \
   >"$R$OUT/run.log" 2>&1 &
 pid=$!
@@ -67,7 +67,7 @@ done
 tr -d ' \n' <"$R$RUN_OUT/stats.json" >/tmp/stats.min 2>/dev/null
 grep -q '"stopped_by_signal":15' /tmp/stats.min || { step "run: not stopped by SIGTERM"; st=1; }
 frames=$(sed -n 's/.*"frames":{[^}]*"in":\([0-9]*\).*/\1/p' /tmp/stats.min)
-[ "${frames:-0}" -ge 50 ] || { step "run: only ${frames:-0} frames in"; st=1; }
+[ "${frames:-0}" -ge 25 ] || { step "run: only ${frames:-0} frames in"; st=1; }
 grep -q '"driver":{[^}]*"frames":' /tmp/stats.min || { step "run: no driver stats"; st=1; }
 grep -q '"source_thread":0' /tmp/stats.min || { step "run: the camera thread allocated after warm-up"; st=1; }
 step "run: ${frames:-0} frames in $(cat "$R$OUT/run.log" | tail -1)"

@@ -32,7 +32,8 @@ for e in /host/*; do
     esac
   fi
 done
-mkdir -p $R/proc $R/sys $R/dev $R/tmp $R/run "$R$SRC" "$R$BUILD"
+mkdir -p $R/proc $R/sys $R/dev $R/tmp $R/run "$R$SRC" "$R$BUILD" $R/.hil
+cp /bin/busybox $R/.hil/busybox  # env, sh inside the root (a sysroot has no coreutils)
 mount -t proc proc $R/proc
 mount -t sysfs sys $R/sys
 mount --bind /dev $R/dev
