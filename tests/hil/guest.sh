@@ -41,6 +41,20 @@ check hil_v4l2_test $?
 touch /tmp/hil-tests-done
 wait $watcher 2>/dev/null
 
+# The exposure read-back on vivid_exp (vivid with an exposure control, built by scripts/hil.sh):
+# the stock module out (its dependencies stay loaded), vivid_exp in.
+if [ -f /kernel/lumaslam-extra/vivid_exp.ko ]; then
+  rmmod vivid && insmod /kernel/lumaslam-extra/vivid_exp.ko $VIVID_OPTS
+  i=0; while [ ! -e /dev/video0 ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i + 1)); done
+  step "vivid_exp loaded: $(ls /dev/video* 2>&1)"
+  inroot env LUMASLAM_HIL_VIDEO=/dev/video0 LUMASLAM_HIL_EXPOSURE=1 \
+    "$BUILD/tests/hil/hil_v4l2_test" --gtest_filter='V4l2Hil.ExposureIsReadBackPerFrameAndMatchesThePicture' \
+    --gtest_output="xml:$OUT/hil_v4l2_exposure_test.xml"
+  check "hil_v4l2_test on vivid_exp (exposure read back)" $?
+else
+  step "SKIP exposure read-back: no vivid_exp.ko for this architecture (docs/CAMERAS.md)"
+fi
+
 # The command-line tools on the device.
 LUMASLAM=$BUILD/src/app/lumaslam
 inroot "$LUMASLAM" probe --source v4l2:/dev/video0 --size 640x480 --frames 5 >"$R$OUT/probe.txt" 2>&1

@@ -175,7 +175,11 @@ FrameSlot makeSlot() {
 
 TEST(V4l2Hil, CapturesGreyAtTheRequestedRateWithMonotonicTimestamps) {
   REQUIRE_DEVICE();
-  auto src = openOrFail(baseConfig());
+  // 8 buffers (320 ms): an emulated guest on a busy host must not lose frames for its own
+  // scheduling; a gap here would be the driver's or ours.
+  V4l2Config cfg = baseConfig();
+  cfg.buffers = 8;
+  auto src = openOrFail(cfg);
   ASSERT_TRUE(src);
   EXPECT_EQ(src->negotiated().driver, "vivid");
   EXPECT_EQ(src->negotiated().format, PixelFormat::Grey);
@@ -301,6 +305,90 @@ TEST(V4l2Hil, GainIsSetAndReadBackPerFrameExposureIsUnknownOnStockVivid) {
     EXPECT_FLOAT_EQ(c.meta[i].analogue_gain, i < 10 ? 40.0F : 90.0F) << "frame " << i;
   }
   EXPECT_EQ(src->stats().exposure_unknown, 30U);
+}
+
+// The mean of the rows below vivid's text overlay (which is drawn at full white whatever the
+// picture's contrast).
+double patternMean(const FrameSlot& slot) {
+  double sum = 0.0;
+  for (int y = 160; y < slot.raw.height(); ++y) {
+    for (int x = 0; x < slot.raw.width(); ++x) {
+      sum += slot.raw(x, y);
+    }
+  }
+  return sum / (static_cast<double>(slot.raw.width()) * (slot.raw.height() - 160));
+}
+
+// On vivid_exp (tests/hil/vivid/add_exposure.py: vivid with V4L2_CID_EXPOSURE_ABSOLUTE, the
+// picture above black proportional to it): exposure set at open (manual), changed twice while
+// streaming, read back per frame in µs, and every frame's read-back agrees with its picture.
+TEST(V4l2Hil, ExposureIsReadBackPerFrameAndMatchesThePicture) {
+  REQUIRE_DEVICE();
+  if (std::getenv("LUMASLAM_HIL_EXPOSURE") == nullptr) {  // NOLINT(concurrency-mt-unsafe)
+    GTEST_SKIP() << "stock vivid has no exposure control; guest.sh runs this on vivid_exp";
+  }
+  V4l2Config cfg = baseConfig();
+  cfg.exposure_mode = "manual";
+  cfg.exposure_us = 5000;
+  auto src = openOrFail(cfg);
+  ASSERT_TRUE(src);
+  EXPECT_EQ(src->negotiated().exposure_control, "exposure_absolute");
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  std::vector<double> means;
+  const Captured c = capture(*src, slot, 45, 20.0, [&](std::size_t i) {
+    means.push_back(patternMean(slot));
+    if (i == 15) {
+      ASSERT_TRUE(src->setControl(V4L2_CID_EXPOSURE_ABSOLUTE, 100));  // 10 ms
+    }
+    if (i == 30) {
+      ASSERT_TRUE(src->setControl(V4L2_CID_EXPOSURE_ABSOLUTE, 25));  // 2.5 ms
+    }
+  });
+  ASSERT_EQ(c.meta.size(), 45U);
+  // Read-back: the set value from the frame after the change on (the driver may apply it a
+  // frame later: the two frames after each change may hold either value).
+  auto phase = [](std::size_t i) { return i < 15 ? 5000.0F : i < 30 ? 10000.0F : 2500.0F; };
+  int settling = 0;
+  for (std::size_t i = 0; i < c.meta.size(); ++i) {
+    ASSERT_FALSE(c.meta[i].has(pipeline::FlagExposureUnknown)) << i;
+    const bool after_change = i == 15 || i == 16 || i == 30 || i == 31;
+    if (after_change) {
+      settling += c.meta[i].exposure_us != phase(i) ? 1 : 0;
+      EXPECT_TRUE(c.meta[i].exposure_us == phase(i) || c.meta[i].exposure_us == phase(i - 2)) << i;
+    } else {
+      EXPECT_FLOAT_EQ(c.meta[i].exposure_us, phase(i)) << i;
+    }
+  }
+  // The picture: with black level b, (mean - b) is proportional to exposure. b from the 5 and
+  // 10 ms phases; the 2.5 ms phase must then be at half the 5 ms one.
+  auto phaseMean = [&](std::size_t a, std::size_t z) {
+    double m = 0.0;
+    for (std::size_t i = a; i < z; ++i) {
+      m += means[i];
+    }
+    return m / static_cast<double>(z - a);
+  };
+  const double m5 = phaseMean(2, 15);
+  const double m10 = phaseMean(18, 30);
+  const double m25 = phaseMean(33, 45);
+  const double black = 2.0 * m5 - m10;
+  EXPECT_GT(m10, m5 * 1.3);
+  EXPECT_NEAR((m25 - black) / (m5 - black), 0.5, 0.03)
+      << "means " << m5 << " " << m10 << " " << m25 << " black " << black;
+  // Every frame's read-back value predicts its picture (a read-back one frame off shows here).
+  int mismatched = 0;
+  for (std::size_t i = 2; i < c.meta.size(); ++i) {
+    const double predicted =
+        black + (m5 - black) * static_cast<double>(c.meta[i].exposure_us) / 5000.0;
+    mismatched += std::abs(means[i] - predicted) > 0.05 * (m5 - black) ? 1 : 0;
+  }
+  EXPECT_LE(mismatched, 2) << "frames whose exposure read-back does not match their picture";
+  std::printf(
+      "HIL exposure: pattern means %.1f / %.1f / %.1f at 5 / 10 / 2.5 ms (black %.1f); "
+      "%d frames read back the previous value after a change, %d frames' read-back "
+      "did not match their picture\n",
+      m5, m10, m25, black, settling, mismatched);
 }
 
 TEST(V4l2Hil, DroppedBuffersShowAsCountedFlaggedGaps) {
