@@ -362,16 +362,16 @@ TEST(V4l2Hil, ExposureIsReadBackPerFrameAndMatchesThePicture) {
   }
   // The picture: with black level b, (mean - b) is proportional to exposure. b from the 5 and
   // 10 ms phases; the 2.5 ms phase must then be at half the 5 ms one.
-  auto phaseMean = [&](std::size_t a, std::size_t z) {
+  auto phase_mean = [&](std::size_t a, std::size_t z) {
     double m = 0.0;
     for (std::size_t i = a; i < z; ++i) {
       m += means[i];
     }
     return m / static_cast<double>(z - a);
   };
-  const double m5 = phaseMean(2, 15);
-  const double m10 = phaseMean(18, 30);
-  const double m25 = phaseMean(33, 45);
+  const double m5 = phase_mean(2, 15);
+  const double m10 = phase_mean(18, 30);
+  const double m25 = phase_mean(33, 45);
   const double black = 2.0 * m5 - m10;
   EXPECT_GT(m10, m5 * 1.3);
   EXPECT_NEAR((m25 - black) / (m5 - black), 0.5, 0.03)
