@@ -87,6 +87,10 @@ v4l2:
                           # are flagged exposure-unknown); V4L2_CID_EXPOSURE_ABSOLUTE needs none
   gain: -1                # -1: leave (auto gain as it is); >= 0: auto gain off, this value
   gain_scale: 1           # frame metadata gain = control value x gain_scale (driver units)
+  controls: read          # per-frame exposure/gain: read (G_CTRL after each frame: the current
+                          # value) | request (Request API: the values applied to that very frame;
+                          # needs a driver with requests, e.g. vivid; docs/CAMERAS.md)
+  # media_device: /dev/media0  # request mode: the media device (default: the video node's own)
   timeout_ms: 1000        # no frame for this long is one timeout ...
   timeouts_before_reopen: 3  # ... and this many in a row close and reopen the device
   reopen_backoff_ms: 100  # first reopen attempt after a fault (EIO, unplug, timeouts), doubling

@@ -61,7 +61,7 @@ if [[ $sanitizers -eq 1 ]]; then
   cmake --build --preset asan
   step "asan+ubsan tests"
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
-    ctest --preset asan -LE benchmark
+    ctest --preset asan -LE 'benchmark|hil'
   step "tsan build (threaded tests)"
   cmake --preset tsan >/dev/null
   mapfile -t tsan_targets < <(cmake --build build/tsan --target help | sed -n 's/^\(pipeline_[a-z0-9_]*_test\):.*/\1/p')

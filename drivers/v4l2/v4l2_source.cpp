@@ -5,7 +5,9 @@
 #include <cmath>
 #include <cstring>
 #include <ctime>
+#include <dirent.h>
 #include <fcntl.h>
+#include <linux/media.h>
 #include <linux/videodev2.h>
 #include <poll.h>
 #include <sys/ioctl.h>
@@ -102,6 +104,10 @@ Result<std::unique_ptr<V4l2Source>> V4l2Source::open(const V4l2Config& config) {
   }
   if (config.exposure_mode == "manual" && !(config.exposure_us > 0.0)) {
     return usageError(fmt::format("{}: v4l2.exposure manual needs exposure_us > 0", config.device));
+  }
+  if (config.controls != "read" && config.controls != "request") {
+    return usageError(fmt::format("{}: v4l2.controls '{}' is not one of read, request",
+                                  config.device, config.controls));
   }
   if (config.timeout_ms <= 0 || config.poll_slice_ms <= 0 || config.timeouts_before_reopen <= 0) {
     return usageError(fmt::format(
@@ -297,6 +303,12 @@ Result<void> V4l2Source::openDevice() {
     num_buffers_ = static_cast<int>(i) + 1;
   }
 
+  if (config_.controls == "request") {
+    if (Result<void> r = openRequests(req.capabilities); !r) {
+      return fail(r.error().message);
+    }
+  }
+
   if (!first_open_done_) {
     negotiated_.driver = reinterpret_cast<const char*>(cap.driver);
     negotiated_.card = reinterpret_cast<const char*>(cap.card);
@@ -375,12 +387,9 @@ Result<void> V4l2Source::applyControlsChecked() {
 
 Result<void> V4l2Source::startStreaming() {
   for (int i = 0; i < num_buffers_; ++i) {
-    v4l2_buffer b{};
-    b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-    b.memory = V4L2_MEMORY_MMAP;
-    b.index = static_cast<std::uint32_t>(i);
-    if (xioctl(fd_, VIDIOC_QBUF, &b) < 0) {
-      return deviceError(fmt::format("{}: VIDIOC_QBUF {}: {}", config_.device, i, errText(errno)));
+    if (const int err = queueBuffer(static_cast<std::uint32_t>(i), true); err != 0) {
+      return deviceError(fmt::format("{}: queueing buffer {}{}: {}", config_.device, i,
+                                     num_requests_ > 0 ? " with its request" : "", errText(err)));
     }
   }
   int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
@@ -429,10 +438,160 @@ void V4l2Source::closeDevice() {
     b = Buffer{};
   }
   num_buffers_ = 0;
+  for (int i = 0; i < num_requests_; ++i) {
+    ::close(request_fds_[static_cast<std::size_t>(i)]);
+  }
+  num_requests_ = 0;
+  if (media_fd_ >= 0) {
+    ::close(media_fd_);
+    media_fd_ = -1;
+  }
   if (fd_ >= 0) {
     ::close(fd_);
     fd_ = -1;
   }
+}
+
+Result<void> V4l2Source::openRequests(std::uint32_t queue_caps) {
+  if ((queue_caps & V4L2_BUF_CAP_SUPPORTS_REQUESTS) == 0U) {
+    return deviceError(
+        "v4l2.controls request: the device does not support the Request API "
+        "(use controls: read)");
+  }
+  std::string media = config_.media_device;
+  if (media.empty()) {
+    // The media device of this video node (through a /dev/v4l/by-id link too):
+    // /sys/class/video4linux/videoN/device/mediaM.
+    std::string name = config_.device.substr(config_.device.find_last_of('/') + 1);
+    std::array<char, 4096> real{};
+    if (::realpath(config_.device.c_str(), real.data()) != nullptr) {
+      const std::string r(real.data());
+      name = r.substr(r.find_last_of('/') + 1);
+    }
+    const std::string dir = "/sys/class/video4linux/" + name + "/device";
+    if (DIR* d = ::opendir(dir.c_str()); d != nullptr) {
+      while (const dirent* e = ::readdir(d)) {  // NOLINT(concurrency-mt-unsafe): own DIR*
+        if (std::strncmp(e->d_name, "media", 5) == 0) {
+          media = std::string("/dev/") + e->d_name;
+          break;
+        }
+      }
+      ::closedir(d);
+    }
+    if (media.empty()) {
+      return deviceError(
+          fmt::format("v4l2.controls request: no media device found in {} (set "
+                      "v4l2.media_device)",
+                      dir));
+    }
+  }
+  media_fd_ = ::open(media.c_str(), O_RDWR | O_CLOEXEC);
+  if (media_fd_ < 0) {
+    return deviceError(
+        fmt::format("v4l2.controls request: cannot open {}: {}", media, errText(errno)));
+  }
+  for (int i = 0; i < num_buffers_; ++i) {
+    int rfd = -1;
+    if (xioctl(media_fd_, MEDIA_IOC_REQUEST_ALLOC, &rfd) < 0) {
+      return deviceError(fmt::format("{}: MEDIA_IOC_REQUEST_ALLOC: {}", media, errText(errno)));
+    }
+    request_fds_[static_cast<std::size_t>(i)] = rfd;
+    num_requests_ = i + 1;
+  }
+  media_path_ = media;
+  return ok();
+}
+
+void V4l2Source::setNextControls(double exposure_us, double gain) {
+  next_exposure_us_ = exposure_us;
+  next_gain_ = gain;
+}
+
+int V4l2Source::queueBuffer(std::uint32_t index, bool fresh_request) {
+  v4l2_buffer b{};
+  b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  b.memory = V4L2_MEMORY_MMAP;
+  b.index = index;
+  int rfd = -1;
+  if (num_requests_ > 0) {
+    rfd = request_fds_[index];
+    if (!fresh_request && xioctl(rfd, MEDIA_REQUEST_IOC_REINIT, nullptr) < 0) {
+      return errno;
+    }
+    // This frame's controls travel with its buffer: applied by the driver to exactly this frame.
+    std::array<v4l2_ext_control, 2> c{};
+    std::uint32_t n = 0;
+    if (next_exposure_us_ > 0.0 && exposure_cid_ != 0 && exposure_scale_us_ > 0.0) {
+      c[n].id = exposure_cid_;
+      c[n].value = std::max(
+          1, static_cast<std::int32_t>(std::lround(next_exposure_us_ / exposure_scale_us_)));
+      ++n;
+    }
+    if (next_gain_ >= 0.0 && gain_cid_ != 0) {
+      c[n].id = gain_cid_;
+      c[n].value = static_cast<std::int32_t>(std::lround(next_gain_ / config_.gain_scale));
+      ++n;
+    }
+    if (n > 0) {
+      v4l2_ext_controls ec{};
+      ec.which = V4L2_CTRL_WHICH_REQUEST_VAL;
+      ec.count = n;
+      ec.request_fd = rfd;
+      ec.controls = c.data();
+      if (xioctl(fd_, VIDIOC_S_EXT_CTRLS, &ec) < 0) {
+        ++stats_.request_errors;  // the frame still comes, with the controls as they were
+      }
+    }
+    b.flags |= V4L2_BUF_FLAG_REQUEST_FD;
+    b.request_fd = rfd;
+  }
+  if (xioctl(fd_, VIDIOC_QBUF, &b) < 0) {
+    return errno;
+  }
+  if (rfd >= 0 && xioctl(rfd, MEDIA_REQUEST_IOC_QUEUE, nullptr) < 0) {
+    return errno;
+  }
+  return 0;
+}
+
+bool V4l2Source::readControlsFromRequest(std::uint32_t index, pipeline::FrameMeta& m) {
+  std::array<v4l2_ext_control, 2> c{};
+  std::uint32_t n = 0;
+  int exp_i = -1;
+  int gain_i = -1;
+  if (exposure_cid_ != 0 && exposure_scale_us_ > 0.0) {
+    exp_i = static_cast<int>(n);
+    c[n++].id = exposure_cid_;
+  }
+  if (gain_cid_ != 0) {
+    gain_i = static_cast<int>(n);
+    c[n++].id = gain_cid_;
+  }
+  m.flags |= pipeline::FlagExposureUnknown | pipeline::FlagGainUnknown;
+  m.exposure_us = 0.0F;
+  m.analogue_gain = 1.0F;
+  if (n == 0) {
+    return true;
+  }
+  v4l2_ext_controls ec{};
+  ec.which = V4L2_CTRL_WHICH_REQUEST_VAL;
+  ec.count = n;
+  ec.request_fd = request_fds_[index];
+  ec.controls = c.data();
+  if (xioctl(fd_, VIDIOC_G_EXT_CTRLS, &ec) < 0) {
+    return false;
+  }
+  if (exp_i >= 0) {
+    m.exposure_us =
+        static_cast<float>(c[static_cast<std::size_t>(exp_i)].value * exposure_scale_us_);
+    m.flags &= ~static_cast<std::uint32_t>(pipeline::FlagExposureUnknown);
+  }
+  if (gain_i >= 0) {
+    m.analogue_gain =
+        static_cast<float>(c[static_cast<std::size_t>(gain_i)].value * config_.gain_scale);
+    m.flags &= ~static_cast<std::uint32_t>(pipeline::FlagGainUnknown);
+  }
+  return true;
 }
 
 void V4l2Source::stop() {
@@ -585,8 +744,7 @@ Result<pipeline::SourceStatus> V4l2Source::next(pipeline::FrameSlot& slot) {
   timeouts_in_row_ = 0;
 
   auto requeue = [&]() -> bool {
-    if (xioctl(fd_, VIDIOC_QBUF, &b) < 0) {
-      const int err = errno;
+    if (const int err = queueBuffer(b.index, false); err != 0) {
       if (isDeviceGone(err)) {
         ++stats_.device_lost;
       } else {
@@ -654,7 +812,12 @@ Result<pipeline::SourceStatus> V4l2Source::next(pipeline::FrameSlot& slot) {
   last_drv_seq_ = b.sequence;
   last_t_ns_ = m.t_sensor_ns;
   m.sequence = last_out_seq_;
-  readControls(m);
+  if (num_requests_ == 0 || !readControlsFromRequest(b.index, m)) {
+    if (num_requests_ > 0) {
+      ++stats_.request_errors;  // read the current values instead
+    }
+    readControls(m);
+  }
   if (m.has(pipeline::FlagExposureUnknown)) {
     ++stats_.exposure_unknown;
   }

@@ -67,7 +67,13 @@ struct V4l2Config {
   // Gain: < 0 leaves it (auto gain untouched); >= 0 turns auto gain off and sets it (driver units).
   double gain = -1.0;
   double gain_scale = 1.0;  // frame metadata analogue_gain = control value * gain_scale
-  int timeout_ms = 1000;    // no frame for this long is one timeout
+  // How the per-frame exposure and gain are known: "read" (VIDIOC_G_CTRL after each DQBUF: the
+  // control's current value) or "request" (the Request API: each buffer is queued with a
+  // request carrying that frame's controls, and the values the driver applied to that frame are
+  // read from the completed request; needs a driver with requests and its media device).
+  std::string controls = "read";
+  std::string media_device;  // request mode: "" = the video node's own (found in sysfs)
+  int timeout_ms = 1000;     // no frame for this long is one timeout
   int timeouts_before_reopen = 3;
   int poll_slice_ms = 100;  // next() returns within about this (shutdown latency)
   RecoveryConfig recovery;
@@ -85,6 +91,7 @@ struct V4l2Stats {
   std::uint64_t device_lost = 0;             // ENODEV / ENXIO / POLLERR
   std::uint64_t timestamps_substituted = 0;  // non-monotonic driver clock: dequeue time used
   std::uint64_t exposure_unknown = 0;        // frames delivered without an exposure value
+  std::uint64_t request_errors = 0;  // request mode: controls not set / not read per request
   RecoveryCounters recovery;
   DeviceState state = DeviceState::Closed;
 };
@@ -131,6 +138,12 @@ class V4l2Source final : public pipeline::FrameSource {
 
   // Sets a control by id now (tests and the probe tool; not for the per-frame path).
   Result<void> setControl(std::uint32_t id, std::int32_t value);
+  // Request mode: the exposure (µs, <= 0 = unchanged) and gain (metadata units, < 0 =
+  // unchanged) to put in the requests queued from now on, i.e. applied to the frames
+  // `buffers` ahead (the exposure plan of a calibration). Source thread only; no allocation.
+  void setNextControls(double exposure_us, double gain);
+  // Request mode is active (the media device that was found, else "").
+  [[nodiscard]] const std::string& mediaDevice() const { return media_path_; }
   Result<std::int32_t> getControl(std::uint32_t id) const;
 
  private:
@@ -150,6 +163,10 @@ class V4l2Source final : public pipeline::FrameSource {
   bool tryRecover();
   void setState(DeviceState s);
   void readControls(pipeline::FrameMeta& m) const;
+  Result<void> openRequests(std::uint32_t queue_caps);
+  // Queues buffer `index` (with its request in request mode); returns 0 or the errno.
+  int queueBuffer(std::uint32_t index, bool fresh_request);
+  bool readControlsFromRequest(std::uint32_t index, pipeline::FrameMeta& m);
 
   V4l2Config config_;
   V4l2Negotiated negotiated_;
@@ -157,6 +174,12 @@ class V4l2Source final : public pipeline::FrameSource {
   int fd_ = -1;
   std::array<Buffer, kMaxBuffers> buffers_{};
   int num_buffers_ = 0;
+  int media_fd_ = -1;
+  std::array<int, kMaxBuffers> request_fds_{};
+  int num_requests_ = 0;
+  std::string media_path_;
+  double next_exposure_us_ = 0.0;
+  double next_gain_ = -1.0;
   bool streaming_ = false;
   Recovery recovery_;
   std::atomic<DeviceState> state_{DeviceState::Closed};

@@ -304,6 +304,8 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.real("exposure_unit_us", 0.0, 1e6, &v.exposure_unit_us);
     s.real("gain", -1.0, 1e6, &v.gain);
     s.real("gain_scale", 1e-9, 1e9, &v.gain_scale);
+    s.choice<std::string>("controls", {{"read", "read"}, {"request", "request"}}, &v.controls);
+    s.string("media_device", &v.media_device);
     s.integer("timeout_ms", 10, 600000, &v.timeout_ms);
     s.integer("timeouts_before_reopen", 1, 1000, &v.timeouts_before_reopen);
     s.integer("reopen_backoff_ms", 1, 600000, &v.reopen_backoff_ms);

@@ -98,6 +98,8 @@ struct AppConfig {
     double exposure_unit_us = 0.0;
     double gain = -1.0;
     double gain_scale = 1.0;
+    std::string controls = "read";  // read | request (drivers/v4l2/v4l2_source.h)
+    std::string media_device;
     int timeout_ms = 1000;
     int timeouts_before_reopen = 3;
     int reopen_backoff_ms = 100;

@@ -39,7 +39,10 @@ json RunInput::describe(const std::string& spec_text) const {
               {"buffers", n.buffers},
               {"exposure_control",
                n.exposure_control.empty() ? json(nullptr) : json(n.exposure_control)},
-              {"gain_control", n.gain_control.empty() ? json(nullptr) : json(n.gain_control)}}}};
+              {"gain_control", n.gain_control.empty() ? json(nullptr) : json(n.gain_control)},
+              {"controls", v4l2->mediaDevice().empty() ? "read" : "request"},
+              {"media_device",
+               v4l2->mediaDevice().empty() ? json(nullptr) : json(v4l2->mediaDevice())}}}};
   }
   return {{"spec", spec_text},
           {"format", dataset->format() == io::DatasetFormat::TumMonoVo ? "tum_monovo" : "euroc"},
@@ -65,6 +68,7 @@ json RunInput::driverStats() const {
           {"device_lost", s.device_lost},
           {"timestamps_substituted", s.timestamps_substituted},
           {"exposure_unknown", s.exposure_unknown},
+          {"request_errors", s.request_errors},
           {"monotonic_timestamps", v4l2->negotiated().monotonic_timestamps},
           {"recovery",
            {{"episodes", s.recovery.episodes},
@@ -89,6 +93,8 @@ drivers::v4l2::V4l2Config v4l2Config(const AppConfig& cfg, const std::string& de
   c.exposure_unit_us = v.exposure_unit_us;
   c.gain = v.gain;
   c.gain_scale = v.gain_scale;
+  c.controls = v.controls;
+  c.media_device = v.media_device;
   c.timeout_ms = v.timeout_ms;
   c.timeouts_before_reopen = v.timeouts_before_reopen;
   c.recovery.backoff_initial_ns = static_cast<std::int64_t>(v.reopen_backoff_ms) * 1'000'000;

@@ -48,7 +48,7 @@ if [ -f /kernel/lumaslam-extra/vivid_exp.ko ]; then
   i=0; while [ ! -e /dev/video0 ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i + 1)); done
   step "vivid_exp loaded: $(ls /dev/video* 2>&1)"
   inroot env LUMASLAM_HIL_VIDEO=/dev/video0 LUMASLAM_HIL_EXPOSURE=1 \
-    "$BUILD/tests/hil/hil_v4l2_test" --gtest_filter='V4l2Hil.ExposureIsReadBackPerFrameAndMatchesThePicture' \
+    "$BUILD/tests/hil/hil_v4l2_test" --gtest_filter='V4l2Hil.Exposure*' \
     --gtest_output="xml:$OUT/hil_v4l2_exposure_test.xml"
   check "hil_v4l2_test on vivid_exp (exposure read back)" $?
 else
@@ -70,7 +70,9 @@ chroot "$R" /.hil/busybox env -i PATH=/usr/bin:/bin HOME=/tmp "$LUMASLAM" run --
   --config "$SRC/tests/hil/vivid/run.yaml" --photometric online --out "$RUN_OUT" --quiet \
   >"$R$OUT/run.log" 2>&1 &
 pid=$!
-sleep "${HIL_RUN_SECONDS:-15}"
+# Start-up (9p page-ins under emulation) takes seconds: count from the first frame's stream.
+i=0; while ! grep -q ": streaming " "$R$OUT/run.log" 2>/dev/null && [ $i -lt 600 ]; do sleep 0.1; i=$((i + 1)); done
+sleep "${HIL_RUN_SECONDS:-10}"
 kill -TERM $pid
 wait $pid
 st=$?
@@ -83,9 +85,10 @@ grep -q '"stopped_by_signal":15' /tmp/stats.min || { step "run: not stopped by S
 frames=$(sed -n 's/.*"frames":{[^}]*"in":\([0-9]*\).*/\1/p' /tmp/stats.min)
 [ "${frames:-0}" -ge 25 ] || { step "run: only ${frames:-0} frames in"; st=1; }
 grep -q '"driver":{[^}]*"frames":' /tmp/stats.min || { step "run: no driver stats"; st=1; }
+grep -q '"controls":"request"' /tmp/stats.min || { step "run: not in request mode"; st=1; }
 grep -q '"source_thread":0' /tmp/stats.min || { step "run: the camera thread allocated after warm-up"; st=1; }
 step "run: ${frames:-0} frames in $(cat "$R$OUT/run.log" | tail -1)"
-check "lumaslam run --source v4l2 (SIGTERM after ${HIL_RUN_SECONDS:-15} s)" $st
+check "lumaslam run --source v4l2 (SIGTERM ${HIL_RUN_SECONDS:-10} s after streaming started)" $st
 
 step "done: $fails failed"
 [ $fails -eq 0 ]

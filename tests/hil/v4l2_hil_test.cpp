@@ -189,10 +189,14 @@ TEST(V4l2Hil, CapturesGreyAtTheRequestedRateWithMonotonicTimestamps) {
   const Captured c = capture(*src, slot, 60, 20.0);
   ASSERT_EQ(c.meta.size(), 60U);
   EXPECT_TRUE(src->negotiated().monotonic_timestamps);
-  EXPECT_EQ(checkSequences(c.meta), 0U);
+  // vivid itself skips sequence numbers when its thread runs late (an emulated guest on a busy
+  // host): such gaps are the driver's report, and must be flagged and counted as such; the frame
+  // period per sequence step is the rate, gaps or not.
+  const std::uint64_t lost = checkSequences(c.meta);
   const double period_ms =
-      static_cast<double>(c.meta.back().t_sensor_ns - c.meta.front().t_sensor_ns) / 59.0 * 1e-6;
-  EXPECT_NEAR(period_ms, 40.0, 4.0);
+      static_cast<double>(c.meta.back().t_sensor_ns - c.meta.front().t_sensor_ns) /
+      static_cast<double>(c.meta.back().sequence - c.meta.front().sequence) * 1e-6;
+  EXPECT_NEAR(period_ms, 40.0, 2.0);
   // The frame is vivid's colour bar pattern, not a blank buffer.
   double sum = 0.0;
   double sum2 = 0.0;
@@ -207,12 +211,14 @@ TEST(V4l2Hil, CapturesGreyAtTheRequestedRateWithMonotonicTimestamps) {
   EXPECT_GT(std::sqrt(sum2 / n - (sum / n) * (sum / n)), 20.0);
   const V4l2Stats st = src->stats();
   EXPECT_EQ(st.frames, 60U);
-  EXPECT_EQ(st.gaps + st.buffer_errors + st.timeouts + st.io_errors, 0U);
+  EXPECT_EQ(st.frames_lost, lost);
+  EXPECT_EQ(st.buffer_errors + st.timeouts + st.io_errors, 0U);
   std::printf(
-      "HIL capture: period %.2f ms, latency (driver timestamp -> next() returns) p50 "
+      "HIL capture: %llu frames lost by the driver, period %.2f ms, latency (driver timestamp -> "
+      "next() returns) p50 "
       "%.2f ms p99 %.2f ms over %zu frames\n",
-      period_ms, percentile(c.latency_ns, 0.5) * 1e-6, percentile(c.latency_ns, 0.99) * 1e-6,
-      c.latency_ns.size());
+      static_cast<unsigned long long>(lost), period_ms, percentile(c.latency_ns, 0.5) * 1e-6,
+      percentile(c.latency_ns, 0.99) * 1e-6, c.latency_ns.size());
   RecordProperty("latency_p50_us", static_cast<int>(percentile(c.latency_ns, 0.5) / 1000));
   RecordProperty("latency_p99_us", static_cast<int>(percentile(c.latency_ns, 0.99) / 1000));
 }
@@ -391,6 +397,95 @@ TEST(V4l2Hil, ExposureIsReadBackPerFrameAndMatchesThePicture) {
       m5, m10, m25, black, settling, mismatched);
 }
 
+// Request mode on stock vivid: each buffer is queued with a request carrying its own gain (a
+// ramp, +1 a frame), and every frame reads back the gain of its own request: the values follow
+// the ramp one by one, where G_CTRL after DQBUF would report the latest value set (frames ahead).
+TEST(V4l2Hil, GainTravelsWithItsFrameInRequestMode) {
+  REQUIRE_DEVICE();
+  V4l2Config cfg = baseConfig();
+  cfg.controls = "request";
+  cfg.gain = 40;
+  cfg.buffers = 8;  // no gap of the guest's own making (see the first test)
+  auto src = openOrFail(cfg);
+  ASSERT_TRUE(src);
+  EXPECT_EQ(src->mediaDevice().rfind("/dev/media", 0), 0U) << src->mediaDevice();
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  double next_gain = 41.0;
+  const Captured c = capture(*src, slot, 40, 20.0, [&](std::size_t) {
+    src->setNextControls(0.0, next_gain);
+    next_gain += 1.0;
+  });
+  ASSERT_EQ(c.meta.size(), 40U);
+  checkSequences(c.meta);  // a frame vivid skips keeps its buffer and request for the next
+  // The first 8 frames were queued at start (gain 40); from then on each frame carries the
+  // value queued with it, one more than the frame before.
+  for (std::size_t i = 0; i < 8; ++i) {
+    EXPECT_FLOAT_EQ(c.meta[i].analogue_gain, 40.0F) << i;
+  }
+  for (std::size_t i = 9; i < c.meta.size(); ++i) {
+    EXPECT_FLOAT_EQ(c.meta[i].analogue_gain - c.meta[i - 1].analogue_gain, 1.0F) << i;
+  }
+  EXPECT_EQ(src->stats().request_errors, 0U);
+}
+
+// Request mode on vivid_exp: a per-frame exposure plan (2.5, 5, 10 ms, repeating) goes with the
+// buffers; every frame reads back its own exposure and its picture agrees with it, with no
+// settling frame at any change.
+TEST(V4l2Hil, ExposurePlanInRequestModeIsExactPerFrame) {
+  REQUIRE_DEVICE();
+  if (std::getenv("LUMASLAM_HIL_EXPOSURE") == nullptr) {  // NOLINT(concurrency-mt-unsafe)
+    GTEST_SKIP() << "stock vivid has no exposure control; guest.sh runs this on vivid_exp";
+  }
+  V4l2Config cfg = baseConfig();
+  cfg.controls = "request";
+  cfg.exposure_mode = "manual";
+  cfg.exposure_us = 5000;
+  auto src = openOrFail(cfg);
+  ASSERT_TRUE(src);
+  ASSERT_TRUE(src->start());
+  FrameSlot slot = makeSlot();
+  const double plan[] = {2500.0, 5000.0, 10000.0};
+  std::size_t k = 0;
+  std::vector<double> means;
+  const Captured c = capture(*src, slot, 45, 20.0, [&](std::size_t) {
+    means.push_back(patternMean(slot));
+    src->setNextControls(plan[k++ % 3], -1.0);
+  });
+  ASSERT_EQ(c.meta.size(), 45U);
+  // Black level and slope from the frames' own read-back (least squares of mean on exposure).
+  double sx = 0;
+  double sy = 0;
+  double sxx = 0;
+  double sxy = 0;
+  int n = 0;
+  int changes = 0;
+  for (std::size_t i = 4; i < c.meta.size(); ++i) {
+    const auto e = static_cast<double>(c.meta[i].exposure_us);
+    ASSERT_FALSE(c.meta[i].has(pipeline::FlagExposureUnknown)) << i;
+    changes += c.meta[i].exposure_us != c.meta[i - 1].exposure_us ? 1 : 0;
+    sx += e;
+    sy += means[i];
+    sxx += e * e;
+    sxy += e * means[i];
+    ++n;
+  }
+  EXPECT_GE(changes, n - 2);  // the plan changes the exposure every frame
+  const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);
+  const double black = (sy - slope * sx) / n;
+  int mismatched = 0;
+  for (std::size_t i = 4; i < c.meta.size(); ++i) {
+    const double predicted = black + slope * static_cast<double>(c.meta[i].exposure_us);
+    mismatched += std::abs(means[i] - predicted) > 0.05 * slope * 5000.0 ? 1 : 0;
+  }
+  EXPECT_EQ(mismatched, 0) << "frames whose own exposure does not explain their picture";
+  EXPECT_NEAR(black, 16.0, 3.0);  // the pattern's black level, limited range
+  std::printf(
+      "HIL exposure plan (requests): %d of %d frames changed exposure, black %.1f, "
+      "%.2f levels per ms, %d frames' picture off their read-back\n",
+      changes, n, black, slope * 1000.0, mismatched);
+}
+
 TEST(V4l2Hil, DroppedBuffersShowAsCountedFlaggedGaps) {
   REQUIRE_DEVICE();
   Controls ctl(videoDevice());
@@ -414,14 +509,16 @@ TEST(V4l2Hil, TheDriversSequenceWrapIsContinued) {
   REQUIRE_DEVICE();
   Controls ctl(videoDevice());
   ASSERT_TRUE(ctl.set("Wrap Sequence Number", 1));  // vivid starts 128 frames before 2^32
-  auto src = openOrFail(baseConfig());
+  V4l2Config cfg = baseConfig();
+  cfg.buffers = 8;  // no gap of the guest's own making (see the first test)
+  auto src = openOrFail(cfg);
   ASSERT_TRUE(src);
   ASSERT_TRUE(src->start());
   FrameSlot slot = makeSlot();
   const Captured c = capture(*src, slot, 140, 30.0);
   ASSERT_TRUE(ctl.set("Wrap Sequence Number", 0));
   ASSERT_EQ(c.meta.size(), 140U);
-  EXPECT_EQ(checkSequences(c.meta), 0U);
+  EXPECT_EQ(checkSequences(c.meta), src->stats().frames_lost);  // no jump at the wrap itself
   EXPECT_GE(c.meta.front().sequence, 0xFFFFFF00ULL);
   EXPECT_GT(c.meta.back().sequence, 0xFFFFFFFFULL);  // past the wrap, still counting up
 }
@@ -439,7 +536,9 @@ TEST(V4l2Hil, ABufferFlaggedInErrorIsSkippedAndCounted) {
     }
   });
   ASSERT_EQ(c.meta.size(), 20U);
-  EXPECT_EQ(checkSequences(c.meta), 1U);  // the errored buffer's frame is missing
+  const std::uint64_t lost = checkSequences(c.meta);
+  EXPECT_GE(lost, 1U);  // the errored buffer's frame is missing (and any vivid skipped)
+  EXPECT_EQ(src->stats().frames_lost, lost);
   EXPECT_EQ(src->stats().buffer_errors, 1U);
   EXPECT_EQ(src->stats().recovery.episodes, 0U);
 }

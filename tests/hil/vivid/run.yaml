@@ -6,5 +6,6 @@ v4l2:
   pixel_format: GREY
   fps: 25
   input: 0
+  controls: request       # exposure/gain of each frame from its completed request
 threads:
   lock_memory: false
