@@ -11,24 +11,15 @@
 
 #include <fmt/format.h>
 
+#include "v4l2/ioctl_util.h"
 #include "v4l2/pixel_format.h"
 
 namespace lumaslam::drivers::v4l2 {
 
 namespace {
 
-// strerror is not thread-safe; the generic category gives the same text and is.
-std::string errText(int err) {
-  return std::generic_category().message(err);
-}
-
-int xioctl(int fd, unsigned long request, void* arg) {
-  int r = 0;
-  do {
-    r = ::ioctl(fd, request, arg);
-  } while (r < 0 && errno == EINTR);
-  return r;
-}
+using detail::errText;
+using detail::xioctl;
 
 const char* controlType(std::uint32_t t) {
   switch (t) {

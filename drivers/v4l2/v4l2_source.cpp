@@ -20,15 +20,14 @@
 #include <spdlog/spdlog.h>
 
 #include "pipeline/frame.h"
+#include "v4l2/ioctl_util.h"
 
 namespace lumaslam::drivers::v4l2 {
 
 namespace {
 
-// strerror is not thread-safe; the generic category gives the same text and is.
-std::string errText(int err) {
-  return std::generic_category().message(err);
-}
+using detail::errText;
+using detail::xioctl;
 
 constexpr std::int64_t kNsPerMs = 1'000'000;
 
@@ -45,15 +44,6 @@ void sleepNs(std::int64_t ns) {
   timespec ts{static_cast<time_t>(ns / 1'000'000'000), static_cast<long>(ns % 1'000'000'000)};
   while (nanosleep(&ts, &ts) != 0 && errno == EINTR) {
   }
-}
-
-// ioctl that retries when a signal interrupts it.
-int xioctl(int fd, unsigned long request, void* arg) {
-  int r = 0;
-  do {
-    r = ::ioctl(fd, request, arg);
-  } while (r < 0 && errno == EINTR);
-  return r;
 }
 
 bool isDeviceGone(int err) {

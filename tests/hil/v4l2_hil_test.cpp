@@ -630,6 +630,19 @@ void pullUntil(V4l2Source& src, FrameSlot& slot, double seconds, Done done) {
   }
 }
 
+// After one outage: one episode, recovered after at least two failed reopens, streaming, and
+// the first frame after it says frames were lost and continues the sequence (no restart at 0).
+void expectRecoveredOnce(const V4l2Source& src, const Captured& after, std::uint64_t seq_before) {
+  const V4l2Stats st = src.stats();
+  EXPECT_EQ(st.recovery.episodes, 1U);
+  EXPECT_EQ(st.recovery.recoveries, 1U);
+  EXPECT_GE(st.recovery.failed_attempts, 2U);
+  EXPECT_EQ(st.state, DeviceState::Streaming);
+  ASSERT_FALSE(after.meta.empty());
+  EXPECT_TRUE(after.meta.front().has(pipeline::FlagDroppedBefore));
+  EXPECT_GT(after.meta.front().sequence, seq_before + 1);
+}
+
 // vivid's Disconnect unregisters the node while it is open (ioctls then fail with ENODEV, and a
 // new open() too) until the last file descriptor closes: a held descriptor keeps the camera
 // "unplugged", closing it plugs it back.
@@ -639,7 +652,8 @@ TEST(V4l2Hil, ADisconnectedDeviceIsReopenedWhenItReturns) {
   ASSERT_TRUE(src);
   ASSERT_TRUE(src->start());
   FrameSlot slot = makeSlot();
-  ASSERT_EQ(capture(*src, slot, 5, 10.0).meta.size(), 5U);
+  const Captured before = capture(*src, slot, 5, 10.0);
+  ASSERT_EQ(before.meta.size(), 5U);
   {
     Controls hold(videoDevice());
     ASSERT_TRUE(hold.set("Disconnect", 1));
@@ -649,12 +663,7 @@ TEST(V4l2Hil, ADisconnectedDeviceIsReopenedWhenItReturns) {
   }
   const Captured c = capture(*src, slot, 10, 20.0);
   ASSERT_EQ(c.meta.size(), 10U);
-  const V4l2Stats st = src->stats();
-  EXPECT_EQ(st.recovery.episodes, 1U);
-  EXPECT_EQ(st.recovery.recoveries, 1U);
-  EXPECT_GE(st.recovery.failed_attempts, 2U);
-  EXPECT_EQ(st.state, DeviceState::Streaming);
-  EXPECT_TRUE(c.meta.front().has(pipeline::FlagDroppedBefore));
+  expectRecoveredOnce(*src, c, before.meta.back().sequence);
 }
 
 // A real unplug: guest.sh unbinds vivid's platform device (the node disappears under the open
@@ -671,19 +680,15 @@ TEST(V4l2Hil, UnbindAndRebindIsRecovered) {
   ASSERT_TRUE(src);
   ASSERT_TRUE(src->start());
   FrameSlot slot = makeSlot();
-  ASSERT_EQ(capture(*src, slot, 5, 10.0).meta.size(), 5U);
+  const Captured before = capture(*src, slot, 5, 10.0);
+  ASSERT_EQ(before.meta.size(), 5U);
   { std::ofstream(request) << "replug\n"; }
   pullUntil(*src, slot, 10.0, [&] { return src->stats().recovery.failed_attempts >= 2; });
   EXPECT_GE(src->stats().device_lost, 1U);
   const Captured c = capture(*src, slot, 10, 30.0);
   ASSERT_EQ(c.meta.size(), 10U);
+  expectRecoveredOnce(*src, c, before.meta.back().sequence);
   const V4l2Stats st = src->stats();
-  EXPECT_EQ(st.recovery.episodes, 1U);
-  EXPECT_EQ(st.recovery.recoveries, 1U);
-  EXPECT_GE(st.recovery.failed_attempts, 2U);
-  EXPECT_EQ(st.state, DeviceState::Streaming);
-  EXPECT_TRUE(c.meta.front().has(pipeline::FlagDroppedBefore));
-  EXPECT_GT(c.meta.front().sequence, c.meta.back().sequence - 10);  // continued, not restarted
   std::printf(
       "HIL replug: %llu reopen attempts failed while the device was gone, %llu frames "
       "estimated lost\n",
