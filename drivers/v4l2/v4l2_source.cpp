@@ -19,6 +19,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "pipeline/clock.h"
 #include "pipeline/frame.h"
 #include "v4l2/ioctl_util.h"
 
@@ -31,11 +32,7 @@ using detail::xioctl;
 
 constexpr std::int64_t kNsPerMs = 1'000'000;
 
-std::int64_t monotonicNs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
+using pipeline::monotonicNs;
 
 void sleepNs(std::int64_t ns) {
   if (ns <= 0) {

@@ -10,6 +10,7 @@
 #include "app/config.h"
 #include "app/run_input.h"
 #include "app/source_spec.h"
+#include "pipeline/clock.h"
 #include "pipeline/frame.h"
 #include "v4l2/probe.h"
 #include "v4l2/v4l2_source.h"
@@ -25,11 +26,7 @@ struct ProbeOptions {
   double timeout_s = 10.0;
 };
 
-std::int64_t nowNs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
+using pipeline::monotonicNs;
 
 int probeCommand(const ProbeOptions& o) {
   auto spec = parseSourceSpec(o.source);
@@ -84,9 +81,9 @@ int probeCommand(const ProbeOptions& o) {
   pipeline::FrameSlot slot;
   slot.raw.resize(w, h);
   std::printf("frames: sequence t_sensor_s latency_ms exposure_us gain mean flags\n");
-  const std::int64_t end = nowNs() + static_cast<std::int64_t>(o.timeout_s * 1e9);
+  const std::int64_t end = monotonicNs() + static_cast<std::int64_t>(o.timeout_s * 1e9);
   int got = 0;
-  while (got < o.frames && nowNs() < end) {
+  while (got < o.frames && monotonicNs() < end) {
     auto r = (*src)->next(slot);
     if (!r) {
       return fail(r.error());
@@ -107,7 +104,7 @@ int probeCommand(const ProbeOptions& o) {
     }
     std::printf("  %llu %.6f %.2f %s %s %.1f%s%s%s\n", static_cast<unsigned long long>(m.sequence),
                 static_cast<double>(m.t_sensor_ns) * 1e-9,
-                static_cast<double>(nowNs() - m.t_sensor_ns) * 1e-6,
+                static_cast<double>(monotonicNs() - m.t_sensor_ns) * 1e-6,
                 m.has(pipeline::FlagExposureUnknown) ? "unknown"
                                                      : fmt::format("{:.0f}", m.exposure_us).c_str(),
                 m.has(pipeline::FlagGainUnknown) ? "unknown"

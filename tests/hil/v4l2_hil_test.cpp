@@ -22,6 +22,7 @@
 #include <gtest/gtest.h>
 
 #include "pipeline/alloc_counter.h"
+#include "pipeline/clock.h"
 #include "pipeline/frame.h"
 #include "v4l2/v4l2_source.h"
 
@@ -42,11 +43,7 @@ const char* videoDevice() {
                     "scripts/hil.sh";                                              \
   }
 
-std::int64_t nowNs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
+using pipeline::monotonicNs;
 
 // A second file descriptor on the device, to press vivid's buttons while the source streams (or
 // is closed, recovering).
@@ -113,8 +110,8 @@ Captured capture(V4l2Source& src, FrameSlot& slot, std::size_t n, double seconds
   Captured c;
   c.meta.reserve(n);
   c.latency_ns.reserve(n);
-  const std::int64_t end = nowNs() + static_cast<std::int64_t>(seconds * 1e9);
-  while (c.meta.size() < n && nowNs() < end) {
+  const std::int64_t end = monotonicNs() + static_cast<std::int64_t>(seconds * 1e9);
+  while (c.meta.size() < n && monotonicNs() < end) {
     Result<SourceStatus> r = src.next(slot);
     if (!r) {
       ADD_FAILURE() << r.error().message;
@@ -124,7 +121,7 @@ Captured capture(V4l2Source& src, FrameSlot& slot, std::size_t n, double seconds
       break;
     }
     if (*r == SourceStatus::Frame) {
-      c.latency_ns.push_back(nowNs() - slot.meta.t_sensor_ns);
+      c.latency_ns.push_back(monotonicNs() - slot.meta.t_sensor_ns);
       c.meta.push_back(slot.meta);
       each(c.meta.size());
     }
@@ -584,15 +581,15 @@ TEST(V4l2Hil, NoFramesForTheTimeoutBudgetReopensTheDevice) {
   FrameSlot slot = makeSlot();
   ASSERT_EQ(capture(*src, slot, 5, 10.0).meta.size(), 5U);
   ASSERT_TRUE(ctl.set("Percentage of Dropped Buffers", 100));  // the stream stalls
-  const std::int64_t t0 = nowNs();
-  while (src->stats().recovery.episodes == 0 && nowNs() - t0 < 5'000'000'000) {
+  const std::int64_t t0 = monotonicNs();
+  while (src->stats().recovery.episodes == 0 && monotonicNs() - t0 < 5'000'000'000) {
     ASSERT_TRUE(src->next(slot));
   }
   ASSERT_TRUE(ctl.set("Percentage of Dropped Buffers", 0));
   const V4l2Stats mid = src->stats();
   EXPECT_GE(mid.timeouts, 2U);
   EXPECT_EQ(mid.recovery.episodes, 1U);
-  EXPECT_GE(static_cast<double>(nowNs() - t0) * 1e-6, 2 * 300.0 - 50.0);
+  EXPECT_GE(static_cast<double>(monotonicNs() - t0) * 1e-6, 2 * 300.0 - 50.0);
   ASSERT_EQ(capture(*src, slot, 5, 10.0).meta.size(), 5U);
   EXPECT_EQ(src->stats().state, DeviceState::Streaming);
 }
@@ -609,8 +606,8 @@ TEST(V4l2Hil, TheCapturePathAllocatesNothingPerFrame) {
   ASSERT_EQ(capture(*src, slot, 5, 10.0).meta.size(), 5U);  // warm-up
   const std::uint64_t before = alloc::threadCount();
   int frames = 0;
-  const std::int64_t end = nowNs() + 10'000'000'000;
-  while (frames < 30 && nowNs() < end) {
+  const std::int64_t end = monotonicNs() + 10'000'000'000;
+  while (frames < 30 && monotonicNs() < end) {
     Result<SourceStatus> r = src->next(slot);
     if (r && *r == SourceStatus::Frame) {
       ++frames;
@@ -624,8 +621,8 @@ TEST(V4l2Hil, TheCapturePathAllocatesNothingPerFrame) {
 // Waits (pulling frames) until `done` or `seconds` passed.
 template <typename Done>
 void pullUntil(V4l2Source& src, FrameSlot& slot, double seconds, Done done) {
-  const std::int64_t end = nowNs() + static_cast<std::int64_t>(seconds * 1e9);
-  while (!done() && nowNs() < end) {
+  const std::int64_t end = monotonicNs() + static_cast<std::int64_t>(seconds * 1e9);
+  while (!done() && monotonicNs() < end) {
     ASSERT_TRUE(src.next(slot));
   }
 }
