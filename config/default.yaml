@@ -24,6 +24,7 @@ threads:
   tracking:    { cpu: -1, policy: fifo, priority: 35, stack_kib: 1024 }
   mapping:     { cpu: -1, policy: other, priority: 0, stack_kib: 4096 }  # throughput, not latency
   calibration: { cpu: -1, policy: other, priority: 0, stack_kib: 1024 }  # off the frame path
+  trigger:     { cpu: -1, policy: fifo, priority: 47, stack_kib: 64 }     # GPIO pulses/edges (trigger.mode)
 
 # Photometric correction (DESIGN.md §4; docs/CALIBRATION.md): I' = g[M] * invV(x) / e.
 photometric:
@@ -96,6 +97,23 @@ v4l2:
   reopen_backoff_ms: 100  # first reopen attempt after a fault (EIO, unplug, timeouts), doubling
   reopen_backoff_max_ms: 5000
   max_reopen_attempts: 0  # per fault; 0: keep trying (the service runs on, reporting the state)
+
+# A GPIO line beside the camera (libgpiod; docs/CAMERAS.md "Trigger wiring"). trigger: drive an
+# output with one pulse per frame (a camera in external-trigger mode exposes on it); strobe: watch
+# an input (the camera's strobe / exposure-active output). Either way each frame is matched to its
+# edge (by time within the window, and by sequence) and stats.json source.trigger counts the
+# frames and edges that found no partner.
+trigger:
+  mode: off               # off | trigger | strobe
+  # chip: gpiochip0       # name, /dev path, number or label; absent: find the line by name
+  # line: cam-trigger     # an offset on the chip, or a line name (gpioinfo lists them)
+  active_low: false
+  rate_hz: 0              # trigger: pulses per second (0: v4l2.fps)
+  pulse_us: 1000          # trigger: pulse width (the exposure, for pulse-width trigger modes)
+  edge: rising            # strobe: rising | falling
+  offset_us: 0            # how long after its edge the driver stamps a frame (0: start of exposure)
+  window_us: 5000         # the edge is within +- this of the expected time, or the frame has none
+  pending_edges: 64       # edges held for matching (memory bound)
 
 player:
   realtime: false         # pace dataset playback at the recorded frame rate (drops instead of lagging)

@@ -7,3 +7,9 @@ target_include_directories(lumaslam_driver_common PUBLIC ${CMAKE_CURRENT_SOURCE_
 lumaslam_add_library(lumaslam_v4l2
   SOURCES v4l2/pixel_format.cpp v4l2/v4l2_source.cpp v4l2/probe.cpp
   DEPS lumaslam_driver_common lumaslam_pipeline fmt::fmt spdlog::spdlog)
+
+# GPIO trigger / strobe beside a camera: libgpiod's v1 API (Debian 12: libgpiod 1.6).
+pkg_check_modules(LIBGPIOD REQUIRED IMPORTED_TARGET libgpiod<2)
+lumaslam_add_library(lumaslam_gpio
+  SOURCES gpio/gpio_line.cpp gpio/edge_matcher.cpp gpio/triggered_source.cpp
+  DEPS lumaslam_driver_common lumaslam_pipeline PkgConfig::LIBGPIOD fmt::fmt spdlog::spdlog)

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Hardware-in-the-loop tests: boots Debian 12's own kernel under qemu (TCG) with the kernel's
-# virtual devices (vivid) and runs tests/hil/guest.sh in it against the project's binaries
+# virtual devices (vivid, and gpio-sim built out of tree) and runs tests/hil/guest.sh in it against the project's binaries
 # (docs/CAMERAS.md, issue 7).
 #
 #   scripts/hil.sh x86_64|aarch64 BUILD_DIR [--shell]
@@ -110,54 +110,14 @@ else
   fi
 fi
 
-# ---- out-of-tree modules (x86_64) ----------------------------------------------------------
-# vivid_exp: the kernel's vivid with an exposure control (tests/hil/vivid/add_exposure.py), built
-# against Debian's headers for this kernel from the matching linux-source package; cached per
-# kernel and script version. The arm64 guest runs without it (its exposure test skips): the
-# arm64 headers' kbuild tools are arm64 programs, so cross-building needs them rebuilt (not yet).
-vivid_exp=""
-if [[ $arch == x86_64 ]]; then
-  kstamp=$(sha256sum "$src/tests/hil/vivid/add_exposure.py" | cut -c1-16)
-  vivid_exp=$cache/vivid_exp-$kstamp-$kver.ko
-  if [[ ! -f $vivid_exp ]]; then
-    msrc=$cache/modsrc-$kver
-    if [[ ! -f $msrc/ok ]]; then
-      log "fetching the kernel headers and source for out-of-tree modules"
-      kpkgver=$(apt-cache show "linux-image-$kver" 2>/dev/null | sed -n 's/^Version: //p' | head -1)
-      kmajor=${kver%%.0-*}  # 6.1
-      rm -rf "$msrc" && mkdir -p "$msrc/deb"
-      if (cd "$msrc/deb" && apt-get -q download "linux-source-$kmajor=$kpkgver" \
-            "linux-headers-$kver=$kpkgver" "linux-headers-${kver%-amd64}-common=$kpkgver" \
-            "linux-kbuild-$kmajor=$kpkgver" >/dev/null 2>&1); then
-        for d in "$msrc"/deb/linux-headers-*.deb "$msrc"/deb/linux-kbuild-*.deb; do dpkg -x "$d" "$msrc/root"; done
-        # The flavour's Makefile includes the common tree by its installed path.
-        sed -i "s#^include /usr/src/#include $msrc/root/usr/src/#" "$msrc/root/usr/src/linux-headers-$kver/Makefile"
-        dpkg-deb --fsys-tarfile "$msrc"/deb/linux-source-*.deb | tar -x -O "./usr/src/linux-source-$kmajor.tar.xz" |
-          tar -xJ -C "$msrc" "linux-source-$kmajor/drivers/media/test-drivers/vivid"
-        mv "$msrc/linux-source-$kmajor/drivers/media/test-drivers/vivid" "$msrc/vivid"
-        rm -rf "$msrc/deb" "$msrc/linux-source-$kmajor"
-        touch "$msrc/ok"
-      else
-        log "cannot download the kernel source/headers $kpkgver: the exposure tests will skip"
-        rm -rf "$msrc"
-        vivid_exp=""
-      fi
-    fi
-    if [[ -n $vivid_exp ]]; then
-      log "building vivid_exp.ko (vivid with an exposure control)"
-      bdir=$(mktemp -d)
-      cp -r "$msrc/vivid" "$bdir/vivid"
-      python3 "$src/tests/hil/vivid/add_exposure.py" "$bdir/vivid"
-      make -s -C "$msrc/root/usr/src/linux-headers-$kver" M="$bdir/vivid" modules -j2 >"$bdir/build.log" 2>&1 ||
-        { tail -20 "$bdir/build.log" >&2; die "building vivid_exp.ko failed"; }
-      cp "$bdir/vivid/vivid_exp.ko" "$vivid_exp.tmp" && mv "$vivid_exp.tmp" "$vivid_exp"
-      rm -rf "$bdir"
-    fi
-  fi
-fi
+# ---- out-of-tree modules -------------------------------------------------------------------
+# vivid_exp, irq_sim, gpio-sim from Debian's kernel source and headers (scripts/lib/hil_modules.sh).
+# shellcheck source=lib/hil_modules.sh
+source "$src/scripts/lib/hil_modules.sh"
+hil_build_modules
 mkdir -p "$kdir/root/lumaslam-extra"
 rm -f "$kdir/root/lumaslam-extra/"*.ko
-[[ -n $vivid_exp ]] && cp "$vivid_exp" "$kdir/root/lumaslam-extra/vivid_exp.ko"
+[[ -n $hil_modules_dir ]] && cp "$hil_modules_dir"/*.ko "$kdir/root/lumaslam-extra/"
 
 # ---- initramfs -------------------------------------------------------------------------------
 # The modules needed to reach the 9p shares, in load order (modprobe resolves the closure).

@@ -4,9 +4,9 @@
 // Thread-safety: reentrant.
 
 #include <cerrno>
-#include <string>
 #include <sys/ioctl.h>
-#include <system_error>
+
+#include "common/errno_text.h"
 
 namespace lumaslam::drivers::v4l2::detail {
 
@@ -19,10 +19,6 @@ inline int xioctl(int fd, unsigned long request, void* arg) {
   return r;
 }
 
-// The text of an errno value (strerror is not thread-safe; the generic category gives the same
-// text and is).
-inline std::string errText(int err) {
-  return std::generic_category().message(err);
-}
+using drivers::errText;
 
 }  // namespace lumaslam::drivers::v4l2::detail

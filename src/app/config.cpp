@@ -168,6 +168,20 @@ class Section {
   std::set<std::string> seen_;
 };
 
+}  // namespace
+
+pipeline::ThreadSpec threadSpec(const std::string& name, const ThreadConfig& t) {
+  pipeline::ThreadSpec spec;
+  spec.name = name;
+  spec.cpu = t.cpu;
+  spec.policy = t.policy;
+  spec.priority = t.priority;
+  spec.stack_bytes = static_cast<std::size_t>(t.stack_kib) * 1024;
+  return spec;
+}
+
+namespace {
+
 void readThread(Section section, ThreadConfig* t) {
   section.integer("cpu", -1, 1023, &t->cpu);
   section.choice<SchedPolicy>(
@@ -231,6 +245,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     readThread(s.child("tracking"), &cfg.threads.tracking);
     readThread(s.child("mapping"), &cfg.threads.mapping);
     readThread(s.child("calibration"), &cfg.threads.calibration);
+    readThread(s.child("trigger"), &cfg.threads.trigger);
     s.rejectUnknown();
   }
   {
@@ -314,6 +329,22 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.rejectUnknown();
   }
   {
+    Section s = top.child("trigger");
+    AppConfig::Trigger& t = cfg.trigger;
+    s.choice<std::string>("mode", {{"off", "off"}, {"trigger", "trigger"}, {"strobe", "strobe"}},
+                          &t.mode);
+    s.string("chip", &t.chip);
+    s.string("line", &t.line);
+    s.boolean("active_low", &t.active_low);
+    s.real("rate_hz", 0.0, 10000.0, &t.rate_hz);
+    s.integer("pulse_us", 1, 10'000'000, &t.pulse_us);
+    s.choice<std::string>("edge", {{"rising", "rising"}, {"falling", "falling"}}, &t.edge);
+    s.integer("offset_us", -10'000'000, 10'000'000, &t.offset_us);
+    s.integer("window_us", 1, 10'000'000, &t.window_us);
+    s.integer("pending_edges", 2, 4096, &t.pending_edges);
+    s.rejectUnknown();
+  }
+  {
     Section s = top.child("player");
     s.boolean("realtime", &cfg.player.realtime);
     s.integer("max_frames", std::int64_t{0}, std::int64_t{1} << 40, &cfg.player.max_frames);
@@ -330,6 +361,12 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
         "{}: key 'photometric.vignette_gap': expected less than photometric.history_frames ({}), "
         "got {}",
         source_name, cfg.calibration.history_frames, cfg.calibration.vignette_gap);
+  }
+  if (error.empty() && cfg.trigger.mode != "off" && cfg.trigger.line.empty()) {
+    error = fmt::format(
+        "{}: key 'trigger.line': trigger.mode {} needs the GPIO line (an offset "
+        "with trigger.chip, or a line name)",
+        source_name, cfg.trigger.mode);
   }
   if (error.empty()) {
     const int cap = cfg.pipeline.ring_capacity;

@@ -26,6 +26,9 @@ struct ThreadConfig {
   int stack_kib = 256;
 };
 
+// The thread table entry `name` of a config entry.
+pipeline::ThreadSpec threadSpec(const std::string& name, const ThreadConfig& t);
+
 struct AppConfig {
   // dataset:PATH | v4l2:/dev/videoN | libcamera:ID; `run --source` overrides it. Empty in the
   // built-in defaults: `run` then needs --source (a service's config file names its camera).
@@ -43,6 +46,7 @@ struct AppConfig {
     ThreadConfig tracking;
     ThreadConfig mapping;
     ThreadConfig calibration;
+    ThreadConfig trigger;  // the GPIO trigger/strobe thread (trigger.mode)
   } threads;
   PhotometricMode photometric_mode = PhotometricMode::Auto;
   // The inline calibration (--photometric online, `lumaslam calibrate`); docs/CALIBRATION.md.
@@ -106,6 +110,19 @@ struct AppConfig {
     int reopen_backoff_max_ms = 5000;
     int max_reopen_attempts = 0;
   } v4l2;
+  // A GPIO line beside a live camera (drivers/gpio/triggered_source.h, docs/CAMERAS.md).
+  struct Trigger {
+    std::string mode = "off";  // off | trigger | strobe
+    std::string chip;          // "" = find the line by name on any chip
+    std::string line;          // offset (with chip) or name
+    bool active_low = false;
+    double rate_hz = 0.0;         // trigger: 0 = v4l2.fps
+    int pulse_us = 1000;          // trigger: pulse width
+    std::string edge = "rising";  // strobe: rising | falling
+    int offset_us = 0;            // frame time stamp - edge time
+    int window_us = 5000;         // a frame's edge lies within +- this of the expected time
+    int pending_edges = 64;       // edges held for matching (memory bound)
+  } trigger;
   struct Player {
     bool realtime = false;
     std::int64_t max_frames = 0;

@@ -48,16 +48,6 @@ double ms(std::int64_t ns) {
   return static_cast<double>(ns) * 1e-6;
 }
 
-pipeline::ThreadSpec threadSpec(const std::string& name, const ThreadConfig& t) {
-  pipeline::ThreadSpec spec;
-  spec.name = name;
-  spec.cpu = t.cpu;
-  spec.policy = t.policy;
-  spec.priority = t.priority;
-  spec.stack_bytes = static_cast<std::size_t>(t.stack_kib) * 1024;
-  return spec;
-}
-
 // Decides the photometric correction from the mode and what the dataset brought along.
 Result<pipeline::PhotometricConfig> photometricConfig(PhotometricMode mode, const RunInput& in,
                                                       std::string* mode_used) {
@@ -588,6 +578,9 @@ int runCommand(const RunOptions& options) {
   json j = statsJson(stats, source, photometric_mode, **pool, mlock, rc.warmup_frames, wall_s);
   if (in.live) {
     j["source"]["driver"] = in.driverStats();
+    if (const json t = in.triggerStats(); !t.is_null()) {
+      j["source"]["trigger"].update(t);  // the settings of describe() plus the counters
+    }
   }
   j["photometric"] = {{"normalize_exposure", cfg->calibration.normalize_exposure},
                       {"tables_swapped", photometric.swaps()},

@@ -5,6 +5,7 @@
 #include <utility>
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include "io/camera_file.h"
 #include "io/photometric_files.h"
@@ -14,6 +15,9 @@ namespace lumaslam::app {
 using nlohmann::json;
 
 pipeline::FrameSource& RunInput::source() const {
+  if (trigger) {
+    return *trigger;
+  }
   if (v4l2) {
     return *v4l2;
   }
@@ -42,7 +46,8 @@ json RunInput::describe(const std::string& spec_text) const {
               {"gain_control", n.gain_control.empty() ? json(nullptr) : json(n.gain_control)},
               {"controls", v4l2->mediaDevice().empty() ? "read" : "request"},
               {"media_device",
-               v4l2->mediaDevice().empty() ? json(nullptr) : json(v4l2->mediaDevice())}}}};
+               v4l2->mediaDevice().empty() ? json(nullptr) : json(v4l2->mediaDevice())}}},
+            {"trigger", describeTrigger()}};
   }
   return {{"spec", spec_text},
           {"format", dataset->format() == io::DatasetFormat::TumMonoVo ? "tum_monovo" : "euroc"},
@@ -50,6 +55,55 @@ json RunInput::describe(const std::string& spec_text) const {
           {"width", width},
           {"height", height},
           {"frames_available", frames_available}};
+}
+
+json RunInput::describeTrigger() const {
+  if (!trigger) {
+    return nullptr;
+  }
+  const drivers::gpio::TriggerConfig& c = trigger->config();
+  json j = {{"mode", drivers::gpio::toString(c.mode)},
+            {"line", trigger->stats().line},
+            {"active_low", c.line.active_low},
+            {"offset_us", static_cast<double>(c.match.offset_ns) / 1e3},
+            {"window_us", static_cast<double>(c.match.window_ns) / 1e3}};
+  if (c.mode == drivers::gpio::TriggerMode::Trigger) {
+    j["rate_hz"] = c.rate_hz;
+    j["pulse_us"] = static_cast<double>(c.pulse_ns) / 1e3;
+  } else {
+    j["edge"] = c.edge == drivers::gpio::EdgeKind::Rising ? "rising" : "falling";
+  }
+  return j;
+}
+
+json RunInput::triggerStats() const {
+  if (!trigger) {
+    return nullptr;
+  }
+  const drivers::gpio::TriggerStats s = trigger->stats();
+  const drivers::gpio::MatchCounters& m = s.match;
+  return {{"mode", drivers::gpio::toString(s.mode)},
+          {"pulses", s.pulses},
+          {"late_pulses", s.late_pulses},
+          {"edges_read", s.edges_read},
+          {"line_errors", s.line_errors},
+          {"ring_drops", s.ring_drops},
+          {"gpio_thread_allocations",
+           s.gpio_thread_allocations >= 0 ? json(s.gpio_thread_allocations) : json(nullptr)},
+          {"frames", m.frames},
+          {"matched", m.matched},
+          {"unmatched_frames", m.unmatched_frames},
+          {"unmatched_edges", m.unmatched_edges},
+          {"sequence_slips", m.sequence_slips},
+          {"overflow", m.overflow},
+          {"residual_max_us", static_cast<double>(m.max_abs_residual_ns) / 1e3},
+          {"residual_mean_us", m.mean_residual_ns / 1e3},
+          {"thread",
+           {{"policy", pipeline::toString(s.thread.policy)},
+            {"priority", s.thread.priority},
+            {"cpu", s.thread.cpu},
+            {"fell_back", s.thread.fell_back},
+            {"reason", s.thread.reason}}}};
 }
 
 json RunInput::driverStats() const {
@@ -100,6 +154,22 @@ drivers::v4l2::V4l2Config v4l2Config(const AppConfig& cfg, const std::string& de
   c.recovery.backoff_initial_ns = static_cast<std::int64_t>(v.reopen_backoff_ms) * 1'000'000;
   c.recovery.backoff_max_ns = static_cast<std::int64_t>(v.reopen_backoff_max_ms) * 1'000'000;
   c.max_reopen_attempts = static_cast<std::uint32_t>(v.max_reopen_attempts);
+  return c;
+}
+
+drivers::gpio::TriggerConfig triggerConfig(const AppConfig& cfg, double fps) {
+  const AppConfig::Trigger& t = cfg.trigger;
+  drivers::gpio::TriggerConfig c;
+  c.mode = t.mode == "trigger" ? drivers::gpio::TriggerMode::Trigger
+                               : drivers::gpio::TriggerMode::Strobe;
+  c.line = {t.chip, t.line, t.active_low};
+  c.rate_hz = t.rate_hz > 0.0 ? t.rate_hz : fps;
+  c.pulse_ns = static_cast<std::int64_t>(t.pulse_us) * 1000;
+  c.edge = t.edge == "falling" ? drivers::gpio::EdgeKind::Falling : drivers::gpio::EdgeKind::Rising;
+  c.match.offset_ns = static_cast<std::int64_t>(t.offset_us) * 1000;
+  c.match.window_ns = static_cast<std::int64_t>(t.window_us) * 1000;
+  c.match.capacity = static_cast<std::uint32_t>(t.pending_edges);
+  c.thread = threadSpec("trigger", cfg.threads.trigger);
   return c;
 }
 
@@ -168,6 +238,16 @@ Result<RunInput> openV4l2Input(const SourceSpec& spec, const AppConfig& cfg,
     return tl::unexpected(src.error());
   }
   in.v4l2 = std::move(*src);
+  if (cfg.trigger.mode != "off") {
+    if (cfg.trigger.mode == "trigger" && cfg.trigger.rate_hz <= 0.0 && cfg.v4l2.fps <= 0.0) {
+      return usageError("trigger.rate_hz: give the pulse rate (v4l2.fps is 0, the driver's own)");
+    }
+    auto trig = drivers::gpio::TriggeredSource::open(*in.v4l2, triggerConfig(cfg, cfg.v4l2.fps));
+    if (!trig) {
+      return tl::unexpected(trig.error());
+    }
+    in.trigger = std::move(*trig);
+  }
   return in;
 }
 
@@ -177,6 +257,10 @@ Result<RunInput> openRunInput(const SourceSpec& spec, const AppConfig& cfg,
                               const std::string& camera_path, bool realtime) {
   switch (spec.kind) {
     case SourceSpec::Kind::Dataset:
+      if (cfg.trigger.mode != "off") {
+        spdlog::warn("{}: trigger.mode {} is for a live camera; ignored for a recorded dataset",
+                     spec.location, cfg.trigger.mode);
+      }
       return openDatasetInput(spec, realtime);
     case SourceSpec::Kind::V4l2:
       return openV4l2Input(spec, cfg, camera_path);

@@ -7,6 +7,7 @@
 // A live camera's intrinsics come from a DSO camera.txt (`--camera` or the `camera:` key); the
 // capture size is that file's unless v4l2.width/height say otherwise (then they must agree);
 // pcalib.txt / vignette.png beside the camera file are its `--photometric file` calibration.
+// With a `trigger:` mode the camera is wrapped in a TriggeredSource (GPIO trigger or strobe).
 //
 // Thread-safety: thread-bound (the run command's main thread; the source itself then runs on
 // the Runner's source thread).
@@ -20,6 +21,7 @@
 #include "app/source_spec.h"
 #include "core/camera_spec.h"
 #include "core/error.h"
+#include "gpio/triggered_source.h"
 #include "io/dataset.h"
 #include "pipeline/dataset_player.h"
 #include "v4l2/v4l2_source.h"
@@ -37,6 +39,7 @@ struct RunInput {
   std::unique_ptr<io::Dataset> dataset;
   std::unique_ptr<pipeline::DatasetPlayer> player;
   std::unique_ptr<drivers::v4l2::V4l2Source> v4l2;
+  std::unique_ptr<drivers::gpio::TriggeredSource> trigger;  // wraps v4l2 when configured
 
   [[nodiscard]] pipeline::FrameSource& source() const;
   [[nodiscard]] const io::PhotometricFiles& photometric() const {
@@ -46,11 +49,18 @@ struct RunInput {
   [[nodiscard]] nlohmann::json describe(const std::string& spec_text) const;
   // The driver's counters after the run (null for a dataset).
   [[nodiscard]] nlohmann::json driverStats() const;
+  // The GPIO trigger/strobe counters after the run (null without one).
+  [[nodiscard]] nlohmann::json triggerStats() const;
+  // The trigger's settings and line (null without one).
+  [[nodiscard]] nlohmann::json describeTrigger() const;
 };
 
 // The V4L2 settings of the config for `device`, at `width` x `height`.
 drivers::v4l2::V4l2Config v4l2Config(const AppConfig& cfg, const std::string& device, int width,
                                      int height);
+
+// The GPIO settings of the config; the trigger rate defaults to the camera's (fps).
+drivers::gpio::TriggerConfig triggerConfig(const AppConfig& cfg, double fps);
 
 // Opens the source. `camera_path` overrides the config's `camera:` key (empty: keep it).
 Result<RunInput> openRunInput(const SourceSpec& spec, const AppConfig& cfg,

@@ -1,5 +1,6 @@
 #pragma once
-// Lock-free bounded single-producer/single-consumer ring of slot indices (DESIGN.md §2).
+// Lock-free bounded single-producer/single-consumer ring of slot indices (DESIGN.md §2), or of
+// any other small integer (SpscRingOf: a GPIO driver's edge time stamps).
 //
 // The producer never blocks and never waits for the consumer: push() on a full ring drops the
 // OLDEST entry and hands its index back to the producer, which must release that slot to the
@@ -36,38 +37,42 @@
 
 namespace lumaslam::pipeline {
 
-// The padding between the index cache lines is the point (no false sharing).
-class SpscRing {  // NOLINT(clang-analyzer-optin.performance.Padding)
+// The padding between the index cache lines is the point (no false sharing). T: an integer type
+// whose atomic is lock-free; Empty: the value of a cell never written (and of dropped_value
+// when nothing was dropped).
+template <typename T, T Empty>
+class SpscRingOf {  // NOLINT(clang-analyzer-optin.performance.Padding)
  public:
+  using value_type = T;
   struct PushResult {
-    bool dropped = false;                    // the ring was full and the oldest entry was removed
-    SlotIndex dropped_value = kInvalidSlot;  // that entry: the producer now owns it
+    bool dropped = false;      // the ring was full and the oldest entry was removed
+    T dropped_value = Empty;  // that entry: the producer now owns it
   };
 
   // capacity is rounded up to a power of two (minimum 2). Allocates once, here.
-  explicit SpscRing(std::uint32_t capacity)
+  explicit SpscRingOf(std::uint32_t capacity)
       : capacity_(roundUpPow2(capacity)),
         mask_(capacity_ - 1),
-        cells_(std::make_unique<std::atomic<SlotIndex>[]>(capacity_)) {
+        cells_(std::make_unique<std::atomic<T>[]>(capacity_)) {
     for (std::uint32_t i = 0; i < capacity_; ++i) {
-      cells_[i].store(kInvalidSlot, std::memory_order_relaxed);
+      cells_[i].store(Empty, std::memory_order_relaxed);
     }
   }
-  SpscRing(const SpscRing&) = delete;
-  SpscRing& operator=(const SpscRing&) = delete;
-  SpscRing(SpscRing&&) = delete;
-  SpscRing& operator=(SpscRing&&) = delete;
-  ~SpscRing() = default;
+  SpscRingOf(const SpscRingOf&) = delete;
+  SpscRingOf& operator=(const SpscRingOf&) = delete;
+  SpscRingOf(SpscRingOf&&) = delete;
+  SpscRingOf& operator=(SpscRingOf&&) = delete;
+  ~SpscRingOf() = default;
 
   // Producer. Never fails, never blocks: when full the oldest entry is removed and returned.
-  PushResult push(SlotIndex value) {
+  PushResult push(T value) {
     PushResult result;
     const std::uint64_t h = head_.load(std::memory_order_relaxed);
     if (h - cached_tail_ >= capacity_) {
       cached_tail_ = tail_.load(std::memory_order_acquire);
       if (h - cached_tail_ >= capacity_) {
         std::uint64_t t = cached_tail_;
-        const SlotIndex oldest = cells_[t & mask_].load(std::memory_order_relaxed);
+        const T oldest = cells_[t & mask_].load(std::memory_order_relaxed);
         if (tail_.compare_exchange_strong(t, t + 1, std::memory_order_acq_rel,
                                           std::memory_order_acquire)) {
           result.dropped = true;
@@ -85,7 +90,7 @@ class SpscRing {  // NOLINT(clang-analyzer-optin.performance.Padding)
   }
 
   // Producer. Lossless variant: returns false (and changes nothing) when the ring is full.
-  bool tryPush(SlotIndex value) {
+  bool tryPush(T value) {
     const std::uint64_t h = head_.load(std::memory_order_relaxed);
     if (h - cached_tail_ >= capacity_) {
       cached_tail_ = tail_.load(std::memory_order_acquire);
@@ -100,11 +105,11 @@ class SpscRing {  // NOLINT(clang-analyzer-optin.performance.Padding)
 
   // Producer. Removes the oldest entry if there is one (used to reclaim a slot when the pool is
   // exhausted). Counted as a drop.
-  bool tryDropOldest(SlotIndex& out) {
+  bool tryDropOldest(T& out) {
     const std::uint64_t h = head_.load(std::memory_order_relaxed);
     std::uint64_t t = tail_.load(std::memory_order_acquire);
     while (t != h) {
-      const SlotIndex oldest = cells_[t & mask_].load(std::memory_order_relaxed);
+      const T oldest = cells_[t & mask_].load(std::memory_order_relaxed);
       if (tail_.compare_exchange_weak(t, t + 1, std::memory_order_acq_rel,
                                       std::memory_order_acquire)) {
         out = oldest;
@@ -118,7 +123,7 @@ class SpscRing {  // NOLINT(clang-analyzer-optin.performance.Padding)
   }
 
   // Consumer. Returns false when empty.
-  bool tryPop(SlotIndex& out) {
+  bool tryPop(T& out) {
     std::uint64_t t = tail_.load(std::memory_order_relaxed);
     for (;;) {
       if (t >= cached_head_) {
@@ -127,7 +132,7 @@ class SpscRing {  // NOLINT(clang-analyzer-optin.performance.Padding)
           return false;
         }
       }
-      const SlotIndex value = cells_[t & mask_].load(std::memory_order_relaxed);
+      const T value = cells_[t & mask_].load(std::memory_order_relaxed);
       if (tail_.compare_exchange_weak(t, t + 1, std::memory_order_acq_rel,
                                       std::memory_order_relaxed)) {
         out = value;
@@ -163,11 +168,11 @@ class SpscRing {  // NOLINT(clang-analyzer-optin.performance.Padding)
   }
 
   static_assert(std::atomic<std::uint64_t>::is_always_lock_free, "ring indices must be lock-free");
-  static_assert(std::atomic<SlotIndex>::is_always_lock_free, "ring cells must be lock-free");
+  static_assert(std::atomic<T>::is_always_lock_free, "ring cells must be lock-free");
 
   const std::uint32_t capacity_;
   const std::uint64_t mask_;
-  const std::unique_ptr<std::atomic<SlotIndex>[]> cells_;
+  const std::unique_ptr<std::atomic<T>[]> cells_;
 
   // Written by the producer, read by the consumer.
   alignas(kCacheLine) std::atomic<std::uint64_t> head_{0};
@@ -179,5 +184,8 @@ class SpscRing {  // NOLINT(clang-analyzer-optin.performance.Padding)
   // Consumer-private: last head it saw.
   alignas(kCacheLine) std::uint64_t cached_head_ = 0;
 };
+
+// The frame path's ring of slot indices.
+using SpscRing = SpscRingOf<SlotIndex, kInvalidSlot>;
 
 }  // namespace lumaslam::pipeline

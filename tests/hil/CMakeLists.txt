@@ -5,6 +5,9 @@
 add_executable(hil_v4l2_test v4l2_hil_test.cpp)
 target_link_libraries(hil_v4l2_test PRIVATE lumaslam_options lumaslam_v4l2 lumaslam_alloc_counter
                                             GTest::gtest GTest::gtest_main)
+add_executable(hil_gpio_test gpio_hil_test.cpp)
+target_link_libraries(hil_gpio_test PRIVATE lumaslam_options lumaslam_gpio lumaslam_alloc_counter
+                                            GTest::gtest GTest::gtest_main)
 
 if(CMAKE_CROSSCOMPILING)
   set(_hil_arch ${CMAKE_SYSTEM_PROCESSOR})

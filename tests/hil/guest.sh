@@ -55,6 +55,32 @@ else
   step "SKIP exposure read-back: no vivid_exp.ko for this architecture (docs/CAMERAS.md)"
 fi
 
+# GPIO: gpio-sim (built by scripts/hil.sh) with one chip of 8 lines; lines 0 and 1 are named as
+# a camera's trigger input and strobe output would be wired.
+X=/kernel/lumaslam-extra
+GPIO_LABEL=lumaslam-sim
+GPIO_SYSFS=""
+setup_gpio_sim() {
+  [ -f $X/gpio-sim.ko ] || { step "SKIP GPIO: no gpio-sim.ko for this kernel (scripts/hil.sh log)"; return 1; }
+  modprobe configfs 2>/dev/null
+  insmod $X/irq_sim.ko && insmod $X/gpio-sim.ko || return 1
+  grep -q ' /sys/kernel/config ' /proc/mounts || mount -t configfs none /sys/kernel/config || return 1
+  C=/sys/kernel/config/gpio-sim/lumaslam
+  mkdir $C $C/bank0 $C/bank0/line0 $C/bank0/line1 || return 1
+  echo 8 >$C/bank0/num_lines && echo $GPIO_LABEL >$C/bank0/label &&
+    echo cam-trigger-out >$C/bank0/line0/name && echo cam-strobe-in >$C/bank0/line1/name &&
+    echo 1 >$C/live || return 1
+  GPIO_SYSFS=/sys/devices/platform/$(cat $C/dev_name)/$(cat $C/bank0/chip_name)
+  [ -d "$GPIO_SYSFS" ] && step "gpio-sim: $(cat $C/bank0/chip_name) '$GPIO_LABEL' at $GPIO_SYSFS"
+}
+if setup_gpio_sim; then
+  inroot env LUMASLAM_HIL_GPIO_SYSFS="$GPIO_SYSFS" LUMASLAM_HIL_GPIO_LABEL=$GPIO_LABEL \
+    "$BUILD/tests/hil/hil_gpio_test" --gtest_output="xml:$OUT/hil_gpio_test.xml"
+  check hil_gpio_test $?
+elif [ -f $X/gpio-sim.ko ]; then
+  check "gpio-sim set-up" 1
+fi
+
 # The command-line tools on the device.
 LUMASLAM=$BUILD/src/app/lumaslam
 inroot "$LUMASLAM" probe --source v4l2:/dev/video0 --size 640x480 --frames 5 >"$R$OUT/probe.txt" 2>&1
@@ -62,12 +88,25 @@ st=$?
 grep -q "^capture: " "$R$OUT/probe.txt" && [ "$(grep -c '^  [0-9]' "$R$OUT/probe.txt")" -ge 5 ] || st=1
 check "lumaslam probe" $st
 
+# A trigger line that does not exist: exit 4 (device) with the line named, before streaming.
+if [ -n "$GPIO_SYSFS" ]; then
+  { cat "$R$SRC/tests/hil/vivid/run.yaml"; printf 'trigger:\n  mode: strobe\n  line: no-such-line\n'; } >"$R$OUT/bad-trigger.yaml"
+  inroot "$LUMASLAM" run --source v4l2:/dev/video0 --camera "$SRC/tests/hil/vivid/camera.txt" \
+    --config "$OUT/bad-trigger.yaml" --out "$OUT/run-bad-trigger" --quiet >"$R$OUT/bad-trigger.log" 2>&1
+  st=$?
+  [ $st -eq 4 ] && grep -q "gpio line 'no-such-line': no GPIO chip has a line of that name" "$R$OUT/bad-trigger.log"
+  check "lumaslam run with a missing trigger line: exit 4 naming it (got $st: $(tail -1 "$R$OUT/bad-trigger.log"))" $?
+fi
+
 # lumaslam run on the camera for a few seconds, stopped by SIGTERM as systemd would: exit 0 and
 # complete outputs.
 RUN_OUT=$OUT/run
+# With gpio-sim: the run also drives the trigger line (tests/hil/vivid/trigger.yaml).
+cp "$R$SRC/tests/hil/vivid/run.yaml" "$R$OUT/run.yaml"
+[ -n "$GPIO_SYSFS" ] && cat "$R$SRC/tests/hil/vivid/trigger.yaml" >>"$R$OUT/run.yaml"
 # Not through inroot(): a backgrounded function is a subshell, and SIGTERM must reach lumaslam.
 chroot "$R" /.hil/busybox env -i PATH=/usr/bin:/bin HOME=/tmp "$LUMASLAM" run --source v4l2:/dev/video0 --camera "$SRC/tests/hil/vivid/camera.txt" \
-  --config "$SRC/tests/hil/vivid/run.yaml" --photometric online --out "$RUN_OUT" --quiet \
+  --config "$OUT/run.yaml" --photometric online --out "$RUN_OUT" --quiet \
   >"$R$OUT/run.log" 2>&1 &
 pid=$!
 # Start-up (9p page-ins under emulation) takes seconds: count from the first frame's stream.
@@ -87,6 +126,13 @@ frames=$(sed -n 's/.*"frames":{[^}]*"in":\([0-9]*\).*/\1/p' /tmp/stats.min)
 grep -q '"driver":{[^}]*"frames":' /tmp/stats.min || { step "run: no driver stats"; st=1; }
 grep -q '"controls":"request"' /tmp/stats.min || { step "run: not in request mode"; st=1; }
 grep -q '"source_thread":0' /tmp/stats.min || { step "run: the camera thread allocated after warm-up"; st=1; }
+if [ -n "$GPIO_SYSFS" ]; then
+  pulses=$(sed -n 's/.*"trigger":{[^}]*"pulses":\([0-9]*\).*/\1/p' /tmp/stats.min)
+  matched=$(sed -n 's/.*"trigger":{[^}]*"matched":\([0-9]*\).*/\1/p' /tmp/stats.min)
+  [ "${pulses:-0}" -ge 25 ] && [ "${matched:-0}" -ge 25 ] || { step "run: trigger pulses ${pulses:-none}, matched ${matched:-none}"; st=1; }
+  grep -q '"gpio_thread_allocations":0' /tmp/stats.min || { step "run: the trigger thread allocated after warm-up"; st=1; }
+  step "run: trigger ${pulses:-0} pulses, ${matched:-0} frames matched, $(sed -n 's/.*"trigger":{[^}]*"residual_mean_us":\([-0-9.e]*\).*/\1/p' /tmp/stats.min) us mean residual"
+fi
 step "run: ${frames:-0} frames in $(cat "$R$OUT/run.log" | tail -1)"
 check "lumaslam run --source v4l2 (SIGTERM ${HIL_RUN_SECONDS:-10} s after streaming started)" $st
 

@@ -73,6 +73,27 @@ TEST(Config, CameraSectionParsesAndRejectsWhatTheDriverCannotDo) {
   EXPECT_THAT(errorOf("v4l2:\n  exposure: sometimes\n"), HasSubstr("v4l2.exposure"));
 }
 
+TEST(Config, TriggerSectionParsesAndNeedsALineWhenOn) {
+  EXPECT_EQ(defaults().trigger.mode, "off");
+  EXPECT_EQ(defaults().threads.trigger.policy, SchedPolicy::Fifo);
+  // The GPIO thread outranks the frame path's (its cadence is the camera's exposure timing).
+  EXPECT_GT(defaults().threads.trigger.priority, defaults().threads.source.priority);
+  auto cfg = parseConfig(
+      "trigger:\n  mode: strobe\n  chip: gpiochip1\n  line: 3\n  edge: falling\n"
+      "  offset_us: -2500\n  window_us: 800\n",
+      "user.yaml", defaults());
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_EQ(cfg->trigger.mode, "strobe");
+  EXPECT_EQ(cfg->trigger.chip, "gpiochip1");
+  EXPECT_EQ(cfg->trigger.line, "3");
+  EXPECT_EQ(cfg->trigger.edge, "falling");
+  EXPECT_EQ(cfg->trigger.offset_us, -2500);
+  EXPECT_EQ(cfg->trigger.window_us, 800);
+  EXPECT_THAT(errorOf("trigger:\n  mode: trigger\n"), HasSubstr("'trigger.line'"));
+  EXPECT_THAT(errorOf("trigger:\n  mode: sometimes\n"), HasSubstr("trigger.mode"));
+  EXPECT_THAT(errorOf("trigger:\n  line: x\n  window_us: 0\n"), HasSubstr("trigger.window_us"));
+}
+
 TEST(Config, UnknownTopLevelSection) {
   EXPECT_THAT(errorOf("trackin:\n  x: 1\n"), HasSubstr("unknown key 'trackin'"));
 }

@@ -1,0 +1,117 @@
+#pragma once
+// A camera source with a GPIO line beside it (issue 7, docs/CAMERAS.md "Trigger wiring"):
+//
+//   trigger  a thread drives an output line with one pulse per frame period (rate_hz; the pulse
+//            width is the exposure for cameras in pulse-width trigger mode: pulse_ns, or what
+//            setPulseWidthNs() last asked, e.g. from an exposure plan) and records each pulse's
+//            rising time;
+//   strobe   a thread waits for edges on an input line (the camera's strobe / exposure-active
+//            output) and records their kernel time stamps.
+//
+// Either way the times go through a lock-free ring to the source thread, where next() matches
+// them to the wrapped source's frames (EdgeMatcher: by time within a window, and by sequence)
+// and writes the match into FrameMeta::t_trigger_ns (+ FlagTriggerPresent). Unmatched frames
+// and edges, slips and ring overflow are counted (stats(), stats.json source.trigger).
+//
+// Real time: the GPIO thread allocates nothing after start (its own allocation count after the
+// first pulses is in the stats, and the HIL test asserts it is 0); next() adds no allocation to
+// the wrapped source's. The GPIO thread is the thread table's "trigger" entry (config.thread): it
+// keeps the pulse cadence only when it outranks the SLAM threads (default FIFO 47).
+//
+// Thread-safety: like every FrameSource (start() on the owner's thread, next()/stop() on the
+// source thread); setPulseWidthNs() from any thread; stats() after stop().
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "core/error.h"
+#include "gpio/edge_matcher.h"
+#include "gpio/gpio_line.h"
+#include "pipeline/frame_source.h"
+#include "pipeline/spsc_ring.h"
+#include "pipeline/thread_table.h"
+
+namespace lumaslam::drivers::gpio {
+
+enum class TriggerMode { Trigger, Strobe };
+
+[[nodiscard]] const char* toString(TriggerMode m);
+
+struct TriggerConfig {
+  TriggerMode mode = TriggerMode::Strobe;
+  LineSpec line;
+  double rate_hz = 30.0;              // trigger: pulses per second
+  std::int64_t pulse_ns = 1'000'000;  // trigger: pulse width
+  EdgeKind edge = EdgeKind::Rising;   // strobe: the edge that marks a frame
+  MatchConfig match;                  // frame stamp - edge time, window, pending edges
+  std::string consumer = "lumaslam";  // shown by gpioinfo
+  pipeline::ThreadSpec thread{"trigger", -1, pipeline::SchedPolicy::Other, 0, 64 * pipeline::kKiB};
+};
+
+struct TriggerStats {
+  TriggerMode mode = TriggerMode::Strobe;
+  std::string line;               // GpioLine::description()
+  std::uint64_t pulses = 0;       // trigger: pulses driven
+  std::uint64_t late_pulses = 0;  // trigger: woke more than half a period late (period skipped)
+  std::uint64_t edges_read = 0;   // strobe: edges read from the line
+  std::uint64_t line_errors = 0;  // set/wait/read failures (logged once per episode)
+  std::uint64_t ring_drops = 0;   // times the source thread fell behind by a whole ring
+  std::int64_t gpio_thread_allocations = -1;  // after its first 10 pulses/edges; -1 not counted
+  MatchCounters match;
+  pipeline::ThreadOutcome thread;  // what the GPIO thread's scheduling request achieved
+};
+
+class TriggeredSource final : public pipeline::FrameSource {
+ public:
+  // Opens the line (errors: a one-line message naming the line); `inner` must outlive this.
+  static Result<std::unique_ptr<TriggeredSource>> open(pipeline::FrameSource& inner,
+                                                       const TriggerConfig& config);
+  TriggeredSource(const TriggeredSource&) = delete;
+  TriggeredSource& operator=(const TriggeredSource&) = delete;
+  TriggeredSource(TriggeredSource&&) = delete;
+  TriggeredSource& operator=(TriggeredSource&&) = delete;
+  ~TriggeredSource() override;
+
+  [[nodiscard]] const char* name() const override { return inner_.name(); }
+  [[nodiscard]] int width() const override { return inner_.width(); }
+  [[nodiscard]] int height() const override { return inner_.height(); }
+
+  Result<void> start() override;
+  Result<pipeline::SourceStatus> next(pipeline::FrameSlot& slot) override;
+  void stop() override;
+
+  // Trigger mode: width of the pulses from the next one on (clamped to 90 % of the period).
+  void setPulseWidthNs(std::int64_t ns) { pulse_ns_.store(ns, std::memory_order_relaxed); }
+
+  [[nodiscard]] TriggerStats stats() const;
+  [[nodiscard]] const TriggerConfig& config() const { return config_; }
+
+ private:
+  TriggeredSource(pipeline::FrameSource& inner, const TriggerConfig& config, GpioLine line);
+  void triggerLoop();
+  void strobeLoop();
+  void drain();
+  void lineError(const Error& e);
+
+  pipeline::FrameSource& inner_;
+  TriggerConfig config_;
+  GpioLine line_;
+  std::string line_description_;
+  EdgeMatcher matcher_;
+  pipeline::SpscRingOf<std::int64_t, -1> ring_;
+  pipeline::ThreadHandle thread_;
+  pipeline::ThreadOutcome thread_outcome_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::int64_t> pulse_ns_;
+  std::atomic<std::uint64_t> pulses_{0};
+  std::atomic<std::uint64_t> late_pulses_{0};
+  std::atomic<std::uint64_t> edges_read_{0};
+  std::atomic<std::uint64_t> line_errors_{0};
+  std::atomic<std::int64_t> thread_allocations_{-1};
+  bool in_error_episode_ = false;  // GPIO thread only
+  bool started_ = false;
+};
+
+}  // namespace lumaslam::drivers::gpio

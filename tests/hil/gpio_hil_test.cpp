@@ -1,0 +1,412 @@
+// Hardware-in-the-loop tests of drivers/gpio against the kernel's gpio-sim (built out of tree by
+// scripts/hil.sh). tests/hil/guest.sh creates one simulated chip through configfs, labelled
+// LUMASLAM_HIL_GPIO_LABEL, with named lines 0 "cam-trigger-out" and 1 "cam-strobe-in", and
+// passes the chip's sysfs directory as LUMASLAM_HIL_GPIO_SYSFS: sim_gpioN/value shows what an
+// output line drives, writing pull-up/pull-down to sim_gpioN/pull makes an input edge. Anywhere
+// else the tests skip.
+//
+// Under TCG, edges closer than about 10 ms coalesce: the injected edges are spaced 15 ms and
+// more apart.
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "gpio/gpio_line.h"
+#include "gpio/triggered_source.h"
+#include "pipeline/alloc_counter.h"
+#include "pipeline/clock.h"
+#include "pipeline/frame.h"
+#include "pipeline/frame_source.h"
+
+namespace lumaslam::drivers::gpio {
+namespace {
+
+using pipeline::FrameSlot;
+using pipeline::monotonicNs;
+using pipeline::SourceStatus;
+
+constexpr std::int64_t kMs = 1'000'000;
+constexpr const char* kTriggerLine = "cam-trigger-out";
+constexpr const char* kStrobeLine = "cam-strobe-in";
+
+const char* env(const char* name) {
+  return std::getenv(name);  // NOLINT(concurrency-mt-unsafe): read before any thread starts
+}
+
+#define REQUIRE_GPIO_SIM()                                                                      \
+  if (env("LUMASLAM_HIL_GPIO_SYSFS") == nullptr || env("LUMASLAM_HIL_GPIO_LABEL") == nullptr) { \
+    GTEST_SKIP() << "LUMASLAM_HIL_GPIO_SYSFS/LABEL are not set: these tests run in the VM of "  \
+                    "scripts/hil.sh with gpio-sim";                                             \
+  }
+
+std::string simFile(int offset, const char* attr) {
+  return std::string(env("LUMASLAM_HIL_GPIO_SYSFS")) + "/sim_gpio" + std::to_string(offset) + "/" +
+         attr;
+}
+
+int simValue(int offset) {
+  std::ifstream f(simFile(offset, "value"));
+  int v = -1;
+  f >> v;
+  return v;
+}
+
+// Drives the simulated input line (what the camera's strobe output would do).
+bool simPull(int offset, bool up) {
+  std::ofstream f(simFile(offset, "pull"));
+  f << (up ? "pull-up" : "pull-down");
+  f.flush();
+  return static_cast<bool>(f);
+}
+
+void sleepUntilNs(std::int64_t t) {
+  const std::int64_t now = monotonicNs();
+  if (t > now) {
+    std::this_thread::sleep_for(std::chrono::nanoseconds(t - now));
+  }
+}
+
+LineSpec byName(const char* name) {
+  LineSpec s;
+  s.line = name;
+  return s;
+}
+
+TEST(GpioHil, LinesAreFoundByNameByLabelAndByOffsetWithClearErrors) {
+  REQUIRE_GPIO_SIM();
+  const std::string label = env("LUMASLAM_HIL_GPIO_LABEL");
+  {
+    auto a = GpioLine::openOutput(byName(kTriggerLine), "hil", 0);
+    ASSERT_TRUE(a) << a.error().message;
+    EXPECT_NE(a->description().find(kTriggerLine), std::string::npos) << a->description();
+    EXPECT_NE(a->description().find(label), std::string::npos) << a->description();
+    // The line is ours now: a second request names who holds it.
+    auto busy = GpioLine::openOutput(byName(kTriggerLine), "hil", 0);
+    ASSERT_FALSE(busy);
+    EXPECT_EQ(busy.error().kind, ErrorKind::Device);
+    EXPECT_NE(busy.error().message.find("in use by 'hil'"), std::string::npos)
+        << busy.error().message;
+  }
+  LineSpec by_label{label, kStrobeLine, false};
+  auto b = GpioLine::openEvents(by_label, "hil", EdgeKind::Rising);
+  ASSERT_TRUE(b) << b.error().message;
+  EXPECT_NE(b->description().find("line 1"), std::string::npos) << b->description();
+  b->close();
+  LineSpec by_offset{label, "1", false};
+  auto c = GpioLine::openEvents(by_offset, "hil", EdgeKind::Falling);
+  ASSERT_TRUE(c) << c.error().message;
+  EXPECT_NE(c->description().find(kStrobeLine), std::string::npos) << c->description();
+
+  auto no_line = GpioLine::openOutput(byName("no-such-line"), "hil", 0);
+  ASSERT_FALSE(no_line);
+  EXPECT_NE(no_line.error().message.find("no GPIO chip has a line"), std::string::npos)
+      << no_line.error().message;
+  auto no_chip = GpioLine::openOutput({"no-such-chip", "0", false}, "hil", 0);
+  ASSERT_FALSE(no_chip);
+  EXPECT_NE(no_chip.error().message.find("no-such-chip"), std::string::npos);
+  auto too_far = GpioLine::openOutput({label, "99", false}, "hil", 0);
+  ASSERT_FALSE(too_far);
+  EXPECT_NE(too_far.error().message.find("has 8 lines"), std::string::npos)
+      << too_far.error().message;
+  auto offset_without_chip = GpioLine::openOutput(byName("3"), "hil", 0);
+  ASSERT_FALSE(offset_without_chip);
+  EXPECT_EQ(offset_without_chip.error().kind, ErrorKind::Usage);
+}
+
+TEST(GpioHil, AnOutputDrivesTheSimulatedPinAndActiveLowInvertsIt) {
+  REQUIRE_GPIO_SIM();
+  {
+    auto out = GpioLine::openOutput(byName(kTriggerLine), "hil", 0);
+    ASSERT_TRUE(out) << out.error().message;
+    EXPECT_EQ(simValue(0), 0);
+    ASSERT_TRUE(out->set(1));
+    EXPECT_EQ(simValue(0), 1);
+    ASSERT_TRUE(out->set(0));
+    EXPECT_EQ(simValue(0), 0);
+  }
+  LineSpec inverted = byName(kTriggerLine);
+  inverted.active_low = true;
+  auto out = GpioLine::openOutput(inverted, "hil", 0);
+  ASSERT_TRUE(out) << out.error().message;
+  EXPECT_EQ(simValue(0), 1);  // logical 0 = high on an active-low line
+  ASSERT_TRUE(out->set(1));
+  EXPECT_EQ(simValue(0), 0);
+}
+
+TEST(GpioHil, StrobeEdgesCarryKernelMonotonicTimestamps) {
+  REQUIRE_GPIO_SIM();
+  ASSERT_TRUE(simPull(1, false));
+  auto in = GpioLine::openEvents(byName(kStrobeLine), "hil", EdgeKind::Rising);
+  ASSERT_TRUE(in) << in.error().message;
+  constexpr int kEdges = 10;
+  std::vector<std::int64_t> written;
+  for (int i = 0; i < kEdges; ++i) {
+    written.push_back(monotonicNs());
+    ASSERT_TRUE(simPull(1, true));
+    std::this_thread::sleep_for(std::chrono::milliseconds(15));
+    ASSERT_TRUE(simPull(1, false));
+    std::this_thread::sleep_for(std::chrono::milliseconds(15));
+  }
+  std::vector<EdgeEvent> got;
+  std::array<EdgeEvent, 16> buf{};
+  while (got.size() < kEdges) {
+    auto n = in->waitEvents(500 * kMs, buf);
+    ASSERT_TRUE(n) << n.error().message;
+    if (*n == 0) {
+      break;
+    }
+    got.insert(got.end(), buf.begin(), buf.begin() + *n);
+  }
+  ASSERT_EQ(got.size(), static_cast<std::size_t>(kEdges)) << "rising edges only, none lost";
+  for (int i = 0; i < kEdges; ++i) {
+    EXPECT_TRUE(got[i].rising);
+    // Stamped by the kernel between our write and 10 ms later, on our clock.
+    const std::int64_t d = got[i].t_ns - written[i];
+    EXPECT_GE(d, 0) << "edge " << i;
+    EXPECT_LT(d, 10 * kMs) << "edge " << i;
+  }
+}
+
+// A camera in external-trigger mode, emulated: it watches the trigger pin (sim_gpio0/value)
+// and delivers a frame stamped when it saw the rising edge, as a sensor stamps start of
+// exposure. The trigger path under test: TriggeredSource's thread -> libgpiod -> the kernel ->
+// the pin -> "exposure".
+class PinWatchingCamera final : public pipeline::FrameSource {
+ public:
+  [[nodiscard]] const char* name() const override { return "pin-camera"; }
+  [[nodiscard]] int width() const override { return 16; }
+  [[nodiscard]] int height() const override { return 16; }
+  Result<void> start() override {
+    watcher_ = std::thread([this] {
+      int last = 0;
+      while (!stop_.load()) {
+        const int v = simValue(0);
+        if (v == 1 && last == 0) {
+          stamps_[(seen_.load() % kRing)] = monotonicNs();
+          seen_.fetch_add(1);
+        }
+        last = v;
+        std::this_thread::sleep_for(std::chrono::microseconds(500));
+      }
+    });
+    return ok();
+  }
+  Result<SourceStatus> next(FrameSlot& slot) override {
+    const std::int64_t deadline = monotonicNs() + 200 * kMs;
+    while (delivered_ == seen_.load()) {
+      if (monotonicNs() > deadline) {
+        return SourceStatus::NoFrame;
+      }
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+    slot.meta.sequence = delivered_;
+    slot.meta.t_sensor_ns = stamps_[delivered_ % kRing];
+    ++delivered_;
+    return SourceStatus::Frame;
+  }
+  void stop() override {
+    stop_.store(true);
+    if (watcher_.joinable()) {
+      watcher_.join();
+    }
+  }
+  ~PinWatchingCamera() override { stop(); }
+  PinWatchingCamera() = default;
+  PinWatchingCamera(const PinWatchingCamera&) = delete;
+  PinWatchingCamera& operator=(const PinWatchingCamera&) = delete;
+  PinWatchingCamera(PinWatchingCamera&&) = delete;
+  PinWatchingCamera& operator=(PinWatchingCamera&&) = delete;
+
+  [[nodiscard]] std::uint64_t risingEdgesSeen() const { return seen_.load(); }
+
+ private:
+  static constexpr std::uint64_t kRing = 1024;
+  std::thread watcher_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> seen_{0};
+  std::array<std::int64_t, kRing> stamps_{};
+  std::uint64_t delivered_ = 0;
+};
+
+TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
+  REQUIRE_GPIO_SIM();
+  PinWatchingCamera camera;
+  TriggerConfig cfg;
+  cfg.mode = TriggerMode::Trigger;
+  cfg.line = byName(kTriggerLine);
+  cfg.rate_hz = 20.0;
+  cfg.pulse_ns = 15 * kMs;  // the camera's exposure in pulse-width mode
+  cfg.match.offset_ns = 0;  // the camera stamps the exposure start
+  cfg.match.window_ns = 10 * kMs;
+  auto src = TriggeredSource::open(camera, cfg);
+  ASSERT_TRUE(src) << src.error().message;
+  ASSERT_TRUE((*src)->start());
+  FrameSlot slot;
+  std::vector<pipeline::FrameMeta> frames;
+  const std::int64_t end = monotonicNs() + 3000 * kMs;
+  while (monotonicNs() < end) {
+    auto st = (*src)->next(slot);
+    ASSERT_TRUE(st) << st.error().message;
+    if (*st == SourceStatus::Frame) {
+      frames.push_back(slot.meta);
+    }
+  }
+  (*src)->stop();
+  const TriggerStats s = (*src)->stats();
+  std::printf(
+      "trigger: %llu pulses, %llu seen on the pin, %zu frames, %llu matched, "
+      "residual max %.2f ms mean %.2f ms, %llu late\n",
+      static_cast<unsigned long long>(s.pulses),
+      static_cast<unsigned long long>(camera.risingEdgesSeen()), frames.size(),
+      static_cast<unsigned long long>(s.match.matched), static_cast<double>(s.match.max_abs_residual_ns) / 1e6,
+      s.match.mean_residual_ns / 1e6, static_cast<unsigned long long>(s.late_pulses));
+  // 3 s at 20 Hz: 60 periods; a late wake-up under emulation skips one, never bunches.
+  EXPECT_GE(s.pulses + s.late_pulses, 58U);
+  EXPECT_LE(s.pulses, 61U);
+  EXPECT_EQ(s.line_errors, 0U);
+  // Every pulse reached the pin, and each frame it exposed found that pulse.
+  EXPECT_EQ(camera.risingEdgesSeen(), s.pulses);
+  EXPECT_GE(frames.size() + 1, s.pulses);
+  EXPECT_EQ(s.match.matched, frames.size());
+  EXPECT_EQ(s.match.unmatched_frames, 0U);
+  EXPECT_EQ(s.match.sequence_slips, 0U);
+  EXPECT_LE(s.match.unmatched_edges, 1U);  // the last pulse, if its frame came after stop
+  EXPECT_EQ(s.ring_drops, 0U);
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    EXPECT_TRUE(frames[i].has(pipeline::FlagTriggerPresent)) << "frame " << i;
+    EXPECT_LE(frames[i].t_trigger_ns, frames[i].t_sensor_ns) << "frame " << i;
+    if (i > 0 && !frames[i - 1].has(pipeline::FlagTriggerPresent)) {
+      continue;
+    }
+    if (i > 0) {
+      // The pulses keep the cadence: multiples of 50 ms (a skipped period doubles it).
+      const double gap = static_cast<double>(frames[i].t_trigger_ns - frames[i - 1].t_trigger_ns);
+      const double periods = gap / (50.0 * kMs);
+      EXPECT_NEAR(periods, std::round(periods), 0.2) << "frame " << i;
+    }
+  }
+  if (alloc::available()) {
+    EXPECT_EQ(s.gpio_thread_allocations, 0) << "the trigger thread allocated after warm-up";
+  }
+}
+
+// Frames at a fixed cadence on our clock, the stand-in for a free-running camera whose strobe
+// output is wired to the input line; the edges are injected through gpio-sim in the test.
+class ClockCamera final : public pipeline::FrameSource {
+ public:
+  ClockCamera(std::int64_t t0, std::int64_t period, std::uint64_t frames)
+      : t0_(t0), period_(period), frames_(frames) {}
+  [[nodiscard]] const char* name() const override { return "clock-camera"; }
+  [[nodiscard]] int width() const override { return 16; }
+  [[nodiscard]] int height() const override { return 16; }
+  Result<void> start() override { return ok(); }
+  Result<SourceStatus> next(FrameSlot& slot) override {
+    if (k_ == frames_) {
+      return SourceStatus::EndOfStream;
+    }
+    const std::int64_t t = t0_ + static_cast<std::int64_t>(k_) * period_;
+    sleepUntilNs(t);
+    slot.meta.sequence = k_++;
+    slot.meta.t_sensor_ns = t;
+    return SourceStatus::Frame;
+  }
+  void stop() override {}
+
+ private:
+  std::int64_t t0_;
+  std::int64_t period_;
+  std::uint64_t frames_;
+  std::uint64_t k_ = 0;
+};
+
+TEST(GpioHil, StrobeModeMatchesEdgesToFramesAndCountsMissingAndSpuriousOnes) {
+  REQUIRE_GPIO_SIM();
+  ASSERT_TRUE(simPull(1, false));
+  constexpr std::int64_t kPeriod = 100 * kMs;
+  constexpr std::int64_t kLead = 30 * kMs;  // strobe edge 30 ms before the frame's stamp
+  constexpr std::uint64_t kFrames = 24;
+  const std::int64_t t0 = monotonicNs() + 300 * kMs;
+  ClockCamera camera(t0, kPeriod, kFrames);
+  TriggerConfig cfg;
+  cfg.mode = TriggerMode::Strobe;
+  cfg.line = byName(kStrobeLine);
+  cfg.match.offset_ns = kLead;
+  cfg.match.window_ns = 10 * kMs;
+  auto src = TriggeredSource::open(camera, cfg);
+  ASSERT_TRUE(src) << src.error().message;
+  ASSERT_TRUE((*src)->start());
+
+  // The "camera's strobe": one pulse per frame, none for frames 5 and 13, and a glitch 40 ms
+  // after frame 8's stamp (far from any frame's window).
+  std::thread strobe([&] {
+    for (std::uint64_t k = 0; k < kFrames; ++k) {
+      const std::int64_t tk = t0 + static_cast<std::int64_t>(k) * kPeriod;
+      if (k != 5 && k != 13) {
+        sleepUntilNs(tk - kLead);
+        simPull(1, true);
+        sleepUntilNs(tk - kLead + 15 * kMs);
+        simPull(1, false);
+      }
+      if (k == 8) {
+        sleepUntilNs(tk + 40 * kMs);
+        simPull(1, true);
+        sleepUntilNs(tk + 55 * kMs);
+        simPull(1, false);
+      }
+    }
+  });
+  FrameSlot slot;
+  std::vector<pipeline::FrameMeta> frames;
+  for (;;) {
+    auto st = (*src)->next(slot);
+    ASSERT_TRUE(st) << st.error().message;
+    if (*st == SourceStatus::EndOfStream) {
+      break;
+    }
+    if (*st == SourceStatus::Frame) {
+      frames.push_back(slot.meta);
+    }
+  }
+  strobe.join();
+  (*src)->stop();
+  const TriggerStats s = (*src)->stats();
+  std::printf(
+      "strobe: %llu edges read, %llu matched, %llu unmatched frames, %llu unmatched "
+      "edges, %llu slips, residual max %.2f ms\n",
+      static_cast<unsigned long long>(s.edges_read),
+      static_cast<unsigned long long>(s.match.matched),
+      static_cast<unsigned long long>(s.match.unmatched_frames),
+      static_cast<unsigned long long>(s.match.unmatched_edges),
+      static_cast<unsigned long long>(s.match.sequence_slips), static_cast<double>(s.match.max_abs_residual_ns) / 1e6);
+  ASSERT_EQ(frames.size(), kFrames);
+  EXPECT_EQ(s.edges_read, kFrames - 2 + 1);
+  EXPECT_EQ(s.match.matched, kFrames - 2);
+  EXPECT_EQ(s.match.unmatched_frames, 2U);
+  EXPECT_EQ(s.match.unmatched_edges, 1U);
+  EXPECT_EQ(s.match.sequence_slips, 3U);  // two missing edges and one extra: three index shifts
+  EXPECT_LE(s.match.max_abs_residual_ns, cfg.match.window_ns);
+  for (std::uint64_t k = 0; k < kFrames; ++k) {
+    const bool expect_edge = k != 5 && k != 13;
+    EXPECT_EQ(frames[k].has(pipeline::FlagTriggerPresent), expect_edge) << "frame " << k;
+    if (expect_edge) {
+      EXPECT_NEAR(static_cast<double>(frames[k].t_sensor_ns - frames[k].t_trigger_ns),
+                  static_cast<double>(kLead), 10.0 * kMs)
+          << "frame " << k;
+    }
+  }
+  if (alloc::available()) {
+    EXPECT_EQ(s.gpio_thread_allocations, 0) << "the strobe thread allocated after warm-up";
+  }
+}
+
+}  // namespace
+}  // namespace lumaslam::drivers::gpio
