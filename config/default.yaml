@@ -98,6 +98,18 @@ v4l2:
   reopen_backoff_max_ms: 5000
   max_reopen_attempts: 0  # per fault; 0: keep trying (the service runs on, reporting the state)
 
+# A camera through libcamera (--source libcamera:ID or libcamera:INDEX; `lumaslam probe --source
+# libcamera:` lists them). Intrinsics as for v4l2 (camera: / --camera); docs/CAMERAS.md.
+libcamera:
+  pixel_format: auto      # auto (R8, YUV420, NV12, YUYV, BGR888, RGB888: the first the camera
+                          # takes; colour becomes BT.601 luma) or one of them
+  buffers: 4              # frame buffers, one reusable request each (2..32)
+  fps: 30                 # FrameDurationLimits, when the camera has the control (0: leave)
+  exposure: leave         # leave | auto | manual (exposure_us; needs an ExposureTime control)
+  exposure_us: 0
+  gain: -1                # -1: leave; >= 0: AnalogueGain, when the camera has it
+  timeout_ms: 1000        # no frame for this long is counted as a timeout
+
 # A GPIO line beside the camera (libgpiod; docs/CAMERAS.md "Trigger wiring"). trigger: drive an
 # output with one pulse per frame (a camera in external-trigger mode exposes on it); strobe: watch
 # an input (the camera's strobe / exposure-active output). Either way each frame is matched to its

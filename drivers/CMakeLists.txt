@@ -13,3 +13,10 @@ pkg_check_modules(LIBGPIOD REQUIRED IMPORTED_TARGET libgpiod<2)
 lumaslam_add_library(lumaslam_gpio
   SOURCES gpio/gpio_line.cpp gpio/edge_matcher.cpp gpio/triggered_source.cpp
   DEPS lumaslam_driver_common lumaslam_pipeline PkgConfig::LIBGPIOD fmt::fmt spdlog::spdlog)
+
+# libcamera (Debian 12: 0.0.3). Its headers are included as <libcamera/...> from the package's
+# include directory; ours is "libcamera/libcamera_source.h" (no file name in common).
+pkg_check_modules(LIBCAMERA REQUIRED IMPORTED_TARGET libcamera)
+lumaslam_add_library(lumaslam_libcamera
+  SOURCES libcamera/libcamera_source.cpp
+  DEPS lumaslam_v4l2 lumaslam_pipeline PkgConfig::LIBCAMERA fmt::fmt spdlog::spdlog)

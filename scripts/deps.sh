@@ -19,7 +19,7 @@ LIBRARIES=(
   libeigen3-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-features2d-dev
   libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev libexpected-dev nlohmann-json3-dev
-  libzip-dev libsystemd-dev libgpiod-dev
+  libzip-dev libsystemd-dev libgpiod-dev libcamera-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 PACKAGES=(

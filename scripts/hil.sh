@@ -45,6 +45,10 @@ command -v "$qemu" >/dev/null || need+=("$qemu_pkg")
 command -v cpio >/dev/null || need+=(cpio)
 command -v depmod >/dev/null || need+=(kmod)
 [[ -x /bin/busybox || $arch != x86_64 ]] || need+=(busybox-static)
+if [[ $arch == x86_64 ]]; then  # the guest's root is this machine's: libcamera's test needs these
+  [[ -x /lib/systemd/systemd-udevd ]] || need+=(udev)
+  compgen -G "/usr/lib/*/libcamera/ipa_vimc.so" >/dev/null || need+=(libcamera-ipa)
+fi
 if [[ ${#need[@]} -gt 0 ]]; then
   if [[ $(id -u) -eq 0 ]]; then
     log "installing ${need[*]}"

@@ -34,6 +34,7 @@ mapfile -t PACKAGES < <(bash scripts/deps.sh --libraries)
 PACKAGES+=(
   libc6-dev libstdc++-12-dev libgcc-12-dev
   libceres-dev libcamera-dev libgpiod-dev libsystemd-dev
+  libcamera-ipa udev  # the HIL VM's libcamera test: vimc's IPA module, systemd-udevd
 )
 
 die() { echo "lumaslam: sysroot: $*" >&2; exit 1; }

@@ -18,12 +18,16 @@ std::uint32_t fourcc(PixelFormat f) {
       return V4L2_PIX_FMT_Y16;
     case PixelFormat::Yuyv:
       return V4L2_PIX_FMT_YUYV;
+    case PixelFormat::Rgb24:
+      return V4L2_PIX_FMT_RGB24;
+    case PixelFormat::Bgr24:
+      return V4L2_PIX_FMT_BGR24;
   }
   return 0;
 }
 
 std::optional<PixelFormat> fromFourcc(std::uint32_t code) {
-  for (PixelFormat f : kAutoOrder) {
+  for (PixelFormat f : kAllFormats) {
     if (fourcc(f) == code) {
       return f;
     }
@@ -45,7 +49,7 @@ std::optional<PixelFormat> parsePixelFormat(std::string_view name) {
   for (char c : name) {
     up.push_back(static_cast<char>(std::toupper(static_cast<unsigned char>(c))));
   }
-  for (PixelFormat f : kAutoOrder) {
+  for (PixelFormat f : kAllFormats) {
     if (up == toString(f)) {
       return f;
     }
@@ -65,12 +69,24 @@ const char* toString(PixelFormat f) {
       return "Y16";
     case PixelFormat::Yuyv:
       return "YUYV";
+    case PixelFormat::Rgb24:
+      return "RGB24";
+    case PixelFormat::Bgr24:
+      return "BGR24";
   }
   return "?";
 }
 
 int bytesPerPixel(PixelFormat f) {
-  return f == PixelFormat::Grey ? 1 : 2;
+  switch (f) {
+    case PixelFormat::Grey:
+      return 1;
+    case PixelFormat::Rgb24:
+    case PixelFormat::Bgr24:
+      return 3;
+    default:
+      return 2;
+  }
 }
 
 namespace {
@@ -84,6 +100,14 @@ void wordsToGrey8(const std::uint8_t* row, int width, int bits, std::uint8_t* ou
         static_cast<unsigned>(row[2 * x]) | (static_cast<unsigned>(row[2 * x + 1]) << 8U);
     const unsigned g = v >> static_cast<unsigned>(shift);
     out[x] = static_cast<std::uint8_t>(g > 255U ? 255U : g);
+  }
+}
+
+// 8-bit colour triples (r, g, b at byte offsets ri, gi, bi) -> BT.601 luma, rounded.
+void rgbToGrey8(const std::uint8_t* row, int width, int ri, int gi, int bi, std::uint8_t* out) {
+  for (std::size_t x = 0; x < static_cast<std::size_t>(width); ++x) {
+    const std::uint8_t* p = row + 3 * x;
+    out[x] = static_cast<std::uint8_t>((77U * p[ri] + 150U * p[gi] + 29U * p[bi] + 128U) >> 8U);
   }
 }
 
@@ -122,6 +146,12 @@ bool toGrey8(PixelFormat f, const std::uint8_t* src, std::size_t bytes_used,
         for (std::size_t x = 0; x < static_cast<std::size_t>(w); ++x) {
           out[x] = row[2 * x];
         }
+        break;
+      case PixelFormat::Rgb24:
+        rgbToGrey8(row, w, 0, 1, 2, out);
+        break;
+      case PixelFormat::Bgr24:
+        rgbToGrey8(row, w, 2, 1, 0, out);
         break;
     }
   }

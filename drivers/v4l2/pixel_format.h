@@ -3,9 +3,11 @@
 // plane (FrameSlot::raw). Pure functions over plain memory: tested without a device.
 //
 // Supported: GREY (8-bit luma), Y10 / Y12 / Y16 (16-bit little-endian words holding 10, 12 or
-// 16 significant bits, kept as the top 8 bits), YUYV (4:2:2, the Y samples). Anything else
-// (MJPEG, Bayer, NV12, the packed Y10P/Y12P forms, multi-planar buffers) is unsupported: the
-// driver names the format and stops.
+// 16 significant bits, kept as the top 8 bits), YUYV (4:2:2, the Y samples), and, for pipelines
+// that only give colour (libcamera's vimc), RGB24 / BGR24 (8-bit R,G,B or B,G,R in memory,
+// turned into BT.601 luma: Y = (77 R + 150 G + 29 B) / 256; never chosen by "auto"). Anything
+// else (MJPEG, Bayer, NV12, the packed Y10P/Y12P forms, multi-planar buffers) is unsupported:
+// the driver names the format and stops.
 //
 // Thread-safety: reentrant.
 
@@ -19,7 +21,7 @@
 
 namespace lumaslam::drivers::v4l2 {
 
-enum class PixelFormat { Grey, Y10, Y12, Y16, Yuyv };
+enum class PixelFormat { Grey, Y10, Y12, Y16, Yuyv, Rgb24, Bgr24 };
 
 // The V4L2 fourcc of a format (V4L2_PIX_FMT_GREY, ...).
 [[nodiscard]] std::uint32_t fourcc(PixelFormat f);
@@ -30,12 +32,16 @@ enum class PixelFormat { Grey, Y10, Y12, Y16, Yuyv };
 // Parses a config name ("GREY", "Y10", "Y12", "Y16", "YUYV", case-insensitive).
 [[nodiscard]] std::optional<PixelFormat> parsePixelFormat(std::string_view name);
 [[nodiscard]] const char* toString(PixelFormat f);
-// Bytes one pixel takes in a row (YUYV: 2, one Y and half a chroma pair).
+// Bytes one pixel takes in a row (YUYV: 2, one Y and half a chroma pair; RGB24: 3).
 [[nodiscard]] int bytesPerPixel(PixelFormat f);
 // Order the driver tries formats in when the config says "auto": the deepest grey first (the
 // photometric calibration works on the response, more bits are better), YUYV last.
 inline constexpr PixelFormat kAutoOrder[] = {PixelFormat::Y16, PixelFormat::Y12, PixelFormat::Y10,
                                              PixelFormat::Grey, PixelFormat::Yuyv};
+// Every format toGrey8 converts.
+inline constexpr PixelFormat kAllFormats[] = {
+    PixelFormat::Y16,  PixelFormat::Y12,   PixelFormat::Y10,  PixelFormat::Grey,
+    PixelFormat::Yuyv, PixelFormat::Rgb24, PixelFormat::Bgr24};
 
 // Converts one frame of `f` (rows of `bytes_per_line` bytes, `bytes_used` bytes valid) into
 // dst (dst's size is the frame's). Returns false, writing nothing, when the buffer is shorter

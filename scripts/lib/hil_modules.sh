@@ -7,6 +7,8 @@
 #                 off). The one change: irq_to_desc() is not exported, so the simulated interrupt
 #                 is raised with generic_handle_irq() on the number instead of the descriptor.
 #   gpio-sim.ko   drivers/gpio/gpio-sim.c unchanged (configfs chips with named lines)
+#   vimc.ko       drivers/media/test-drivers/vimc unchanged (the media-controller camera that
+#                 libcamera has a pipeline handler for)
 #
 # Sources: linux-source-6.1 (only these files are extracted), linux-headers-<kver> of the
 # target's flavour, its -common tree, and linux-kbuild-6.1 *of the host*: kbuild's fixdep and
@@ -41,7 +43,7 @@ hil_build_modules() {
   (
     exec 8>"$ksrc.lock"
     flock 8
-    if [[ ! -f $ksrc/ok ]]; then
+    if [[ ! -f $ksrc/ok.2 ]]; then
       log "fetching linux-source-$kmajor, its headers and kbuild $kpkgver (once per kernel version)"
       rm -rf "$ksrc" && mkdir -p "$ksrc/deb"
       (cd "$ksrc/deb" && apt-get -q download "linux-source-$kmajor=$kpkgver" \
@@ -51,10 +53,11 @@ hil_build_modules() {
       mkdir -p "$ksrc/src"
       dpkg-deb --fsys-tarfile "$ksrc"/deb/linux-source-*.deb | tar -x -O "./usr/src/linux-source-$kmajor.tar.xz" |
         tar -xJ -C "$ksrc/src" --strip-components=1 "linux-source-$kmajor/drivers/media/test-drivers/vivid" \
+          "linux-source-$kmajor/drivers/media/test-drivers/vimc" \
           "linux-source-$kmajor/drivers/gpio/gpio-sim.c" "linux-source-$kmajor/drivers/gpio/gpiolib.h" \
           "linux-source-$kmajor/kernel/irq/irq_sim.c" || { log "cannot unpack linux-source-$kmajor"; exit 1; }
       rm -rf "$ksrc/deb"
-      touch "$ksrc/ok"
+      touch "$ksrc/ok.2"
     fi
     hdr=$ksrc/root/usr/src/linux-headers-$kver
     if [[ ! -f $hdr/ok ]]; then
@@ -70,7 +73,7 @@ hil_build_modules() {
   ) || { log "no out-of-tree modules: the exposure and GPIO tests will skip"; return 0; }
   hdr=$ksrc/root/usr/src/linux-headers-$kver
 
-  log "building vivid_exp, irq_sim and gpio-sim for $kver"
+  log "building vivid_exp, irq_sim, gpio-sim and vimc for $kver"
   bdir=$(mktemp -d)
   cp -r "$ksrc/src/drivers/media/test-drivers/vivid" "$bdir/vivid"
   python3 "$src/tests/hil/vivid/add_exposure.py" "$bdir/vivid"
@@ -83,13 +86,15 @@ hil_build_modules() {
   printf '\nMODULE_LICENSE("GPL");\nMODULE_DESCRIPTION("Interrupt simulator, built as a module for lumaslam HIL tests");\n' \
     >>"$bdir/gpio/irq_sim.c"
   echo 'obj-m += irq_sim.o gpio-sim.o' >"$bdir/gpio/Kbuild"
+  cp -r "$ksrc/src/drivers/media/test-drivers/vimc" "$bdir/vimc"
   local d
-  for d in vivid gpio; do
-    make -s -C "$hdr" M="$bdir/$d" "${cross[@]}" modules -j2 >"$bdir/$d.log" 2>&1 ||
+  for d in vivid gpio vimc; do
+    make -s -C "$hdr" M="$bdir/$d" "${cross[@]}" CONFIG_VIDEO_VIMC=m modules -j2 >"$bdir/$d.log" 2>&1 ||
       { tail -20 "$bdir/$d.log" >&2; rm -rf "$bdir"; log "building the $d modules failed"; return 0; }
   done
   mkdir -p "$out.tmp"
-  cp "$bdir/vivid/vivid_exp.ko" "$bdir/gpio/irq_sim.ko" "$bdir/gpio/gpio-sim.ko" "$out.tmp/"
+  cp "$bdir/vivid/vivid_exp.ko" "$bdir/gpio/irq_sim.ko" "$bdir/gpio/gpio-sim.ko" \
+     "$bdir/vimc/vimc.ko" "$out.tmp/"
   rm -rf "$bdir" "$out" && mv "$out.tmp" "$out" && touch "$out/ok"
   hil_modules_dir=$out
 }

@@ -7,7 +7,7 @@ lumaslam_add_library(lumaslam_app
   SOURCES config.cpp source_spec.cpp run_input.cpp run_command.cpp probe_command.cpp sim_command.cpp eval_command.cpp
           service_notifier.cpp calibration_files.cpp calibrate_command.cpp
   DEPS lumaslam_core lumaslam_io lumaslam_eval lumaslam_sim lumaslam_pipeline
-       lumaslam_pipeline_player lumaslam_v4l2 lumaslam_gpio yaml-cpp fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json
+       lumaslam_pipeline_player lumaslam_v4l2 lumaslam_libcamera lumaslam_gpio yaml-cpp fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json
        CLI11::CLI11 PkgConfig::LIBSYSTEMD)
 target_include_directories(lumaslam_app PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_compile_definitions(lumaslam_app PRIVATE LUMASLAM_VERSION="${PROJECT_VERSION}")

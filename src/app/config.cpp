@@ -329,6 +329,27 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.rejectUnknown();
   }
   {
+    Section s = top.child("libcamera");
+    AppConfig::Libcamera& l = cfg.libcamera;
+    s.choice<std::string>("pixel_format",
+                          {{"auto", "auto"},
+                           {"R8", "R8"},
+                           {"YUV420", "YUV420"},
+                           {"NV12", "NV12"},
+                           {"YUYV", "YUYV"},
+                           {"BGR888", "BGR888"},
+                           {"RGB888", "RGB888"}},
+                          &l.pixel_format);
+    s.integer("buffers", 2, 32, &l.buffers);
+    s.real("fps", 0.0, 1000.0, &l.fps);
+    s.choice<std::string>("exposure", {{"leave", "leave"}, {"auto", "auto"}, {"manual", "manual"}},
+                          &l.exposure);
+    s.real("exposure_us", 0.0, 1e8, &l.exposure_us);
+    s.real("gain", -1.0, 1e6, &l.gain);
+    s.integer("timeout_ms", 10, 600000, &l.timeout_ms);
+    s.rejectUnknown();
+  }
+  {
     Section s = top.child("trigger");
     AppConfig::Trigger& t = cfg.trigger;
     s.choice<std::string>("mode", {{"off", "off"}, {"trigger", "trigger"}, {"strobe", "strobe"}},

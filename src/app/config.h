@@ -110,6 +110,16 @@ struct AppConfig {
     int reopen_backoff_max_ms = 5000;
     int max_reopen_attempts = 0;
   } v4l2;
+  // A camera through libcamera (drivers/libcamera/libcamera_source.h).
+  struct Libcamera {
+    std::string pixel_format = "auto";  // auto | R8 | YUV420 | NV12 | YUYV | BGR888 | RGB888
+    int buffers = 4;
+    double fps = 30.0;               // FrameDurationLimits when the camera has it (0: leave)
+    std::string exposure = "leave";  // leave | auto | manual
+    double exposure_us = 0.0;
+    double gain = -1.0;  // -1: leave
+    int timeout_ms = 1000;
+  } libcamera;
   // A GPIO line beside a live camera (drivers/gpio/triggered_source.h, docs/CAMERAS.md).
   struct Trigger {
     std::string mode = "off";  // off | trigger | strobe

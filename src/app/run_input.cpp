@@ -21,6 +21,9 @@ pipeline::FrameSource& RunInput::source() const {
   if (v4l2) {
     return *v4l2;
   }
+  if (libcamera) {
+    return *libcamera;
+  }
   return *player;
 }
 
@@ -47,6 +50,25 @@ json RunInput::describe(const std::string& spec_text) const {
               {"controls", v4l2->mediaDevice().empty() ? "read" : "request"},
               {"media_device",
                v4l2->mediaDevice().empty() ? json(nullptr) : json(v4l2->mediaDevice())}}},
+            {"trigger", describeTrigger()}};
+  }
+  if (libcamera) {
+    const drivers::libcam::LibcameraNegotiated& n = libcamera->negotiated();
+    return {{"spec", spec_text},
+            {"format", "libcamera"},
+            {"path", path},
+            {"width", width},
+            {"height", height},
+            {"frames_available", nullptr},
+            {"libcamera",
+             {{"id", n.id},
+              {"model", n.model.empty() ? json(nullptr) : json(n.model)},
+              {"pixel_format", n.pixel_format},
+              {"stride", n.stride},
+              {"buffers", n.buffers},
+              {"exposure_control", n.exposure_control},
+              {"gain_control", n.gain_control},
+              {"version", n.libcamera_version}}},
             {"trigger", describeTrigger()}};
   }
   return {{"spec", spec_text},
@@ -107,6 +129,21 @@ json RunInput::triggerStats() const {
 }
 
 json RunInput::driverStats() const {
+  if (libcamera) {
+    const drivers::libcam::LibcameraStats s = libcamera->stats();
+    return {{"state", s.disconnected ? "failed" : "streaming"},
+            {"frames", s.frames},
+            {"gaps", s.gaps},
+            {"frames_lost", s.frames_lost},
+            {"timeouts", s.timeouts},
+            {"buffer_errors", s.buffer_errors},
+            {"cancelled", s.cancelled},
+            {"requeue_errors", s.requeue_errors},
+            {"exposure_unknown", s.exposure_unknown},
+            {"gain_unknown", s.gain_unknown},
+            {"timestamps_substituted", s.timestamps_substituted},
+            {"disconnected", s.disconnected}};
+  }
   if (!v4l2) {
     return nullptr;
   }
@@ -157,6 +194,23 @@ drivers::v4l2::V4l2Config v4l2Config(const AppConfig& cfg, const std::string& de
   return c;
 }
 
+drivers::libcam::LibcameraConfig libcameraConfig(const AppConfig& cfg, const std::string& camera,
+                                                 int width, int height) {
+  const AppConfig::Libcamera& l = cfg.libcamera;
+  drivers::libcam::LibcameraConfig c;
+  c.camera = camera;
+  c.width = width;
+  c.height = height;
+  c.pixel_format = l.pixel_format;
+  c.buffers = l.buffers;
+  c.fps = l.fps;
+  c.exposure = l.exposure;
+  c.exposure_us = l.exposure_us;
+  c.gain = l.gain;
+  c.timeout_ms = l.timeout_ms;
+  return c;
+}
+
 drivers::gpio::TriggerConfig triggerConfig(const AppConfig& cfg, double fps) {
   const AppConfig::Trigger& t = cfg.trigger;
   drivers::gpio::TriggerConfig c;
@@ -193,14 +247,16 @@ Result<RunInput> openDatasetInput(const SourceSpec& spec, bool realtime) {
   return in;
 }
 
-Result<RunInput> openV4l2Input(const SourceSpec& spec, const AppConfig& cfg,
+Result<RunInput> openLiveInput(const SourceSpec& spec, const AppConfig& cfg,
                                const std::string& camera_override) {
+  const bool is_v4l2 = spec.kind == SourceSpec::Kind::V4l2;
+  const char* scheme = is_v4l2 ? "v4l2" : "libcamera";
   const std::string camera_path = !camera_override.empty() ? camera_override : cfg.camera;
   if (camera_path.empty()) {
     return usageError(fmt::format(
-        "v4l2:{}: a camera needs its intrinsics: give --camera camera.txt (DSO format) or a "
+        "{}:{}: a camera needs its intrinsics: give --camera camera.txt (DSO format) or a "
         "'camera:' key in the --config file",
-        spec.location));
+        scheme, spec.location));
   }
   auto cam = io::readCameraFile(camera_path);
   if (!cam) {
@@ -210,8 +266,8 @@ Result<RunInput> openV4l2Input(const SourceSpec& spec, const AppConfig& cfg,
   in.live = true;
   in.path = spec.location;
   in.camera = *cam;
-  in.width = cfg.v4l2.width > 0 ? cfg.v4l2.width : cam->width;
-  in.height = cfg.v4l2.height > 0 ? cfg.v4l2.height : cam->height;
+  in.width = is_v4l2 && cfg.v4l2.width > 0 ? cfg.v4l2.width : cam->width;
+  in.height = is_v4l2 && cfg.v4l2.height > 0 ? cfg.v4l2.height : cam->height;
   if (in.width != cam->width || in.height != cam->height) {
     return usageError(fmt::format("{}: the camera file is {}x{}, v4l2.width/height ask for {}x{}",
                                   camera_path, cam->width, cam->height, in.width, in.height));
@@ -233,16 +289,30 @@ Result<RunInput> openV4l2Input(const SourceSpec& spec, const AppConfig& cfg,
     }
     in.live_photometric.vignette = std::move(*v);
   }
-  auto src = drivers::v4l2::V4l2Source::open(v4l2Config(cfg, spec.location, in.width, in.height));
-  if (!src) {
-    return tl::unexpected(src.error());
-  }
-  in.v4l2 = std::move(*src);
-  if (cfg.trigger.mode != "off") {
-    if (cfg.trigger.mode == "trigger" && cfg.trigger.rate_hz <= 0.0 && cfg.v4l2.fps <= 0.0) {
-      return usageError("trigger.rate_hz: give the pulse rate (v4l2.fps is 0, the driver's own)");
+  pipeline::FrameSource* camera = nullptr;
+  if (is_v4l2) {
+    auto src = drivers::v4l2::V4l2Source::open(v4l2Config(cfg, spec.location, in.width, in.height));
+    if (!src) {
+      return tl::unexpected(src.error());
     }
-    auto trig = drivers::gpio::TriggeredSource::open(*in.v4l2, triggerConfig(cfg, cfg.v4l2.fps));
+    in.v4l2 = std::move(*src);
+    camera = in.v4l2.get();
+  } else {
+    auto src = drivers::libcam::LibcameraSource::open(
+        libcameraConfig(cfg, spec.location, in.width, in.height));
+    if (!src) {
+      return tl::unexpected(src.error());
+    }
+    in.libcamera = std::move(*src);
+    camera = in.libcamera.get();
+  }
+  if (cfg.trigger.mode != "off") {
+    const double fps = is_v4l2 ? cfg.v4l2.fps : cfg.libcamera.fps;
+    if (cfg.trigger.mode == "trigger" && cfg.trigger.rate_hz <= 0.0 && fps <= 0.0) {
+      return usageError(fmt::format(
+          "trigger.rate_hz: give the pulse rate ({}.fps is 0, the driver's own)", scheme));
+    }
+    auto trig = drivers::gpio::TriggeredSource::open(*camera, triggerConfig(cfg, fps));
     if (!trig) {
       return tl::unexpected(trig.error());
     }
@@ -263,12 +333,10 @@ Result<RunInput> openRunInput(const SourceSpec& spec, const AppConfig& cfg,
       }
       return openDatasetInput(spec, realtime);
     case SourceSpec::Kind::V4l2:
-      return openV4l2Input(spec, cfg, camera_path);
     case SourceSpec::Kind::Libcamera:
-      break;
+      return openLiveInput(spec, cfg, camera_path);
   }
-  return deviceError(
-      fmt::format("libcamera:{}: the libcamera driver is not in this build yet", spec.location));
+  return usageError(fmt::format("{}: unknown source kind", spec.location));
 }
 
 }  // namespace lumaslam::app

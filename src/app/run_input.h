@@ -1,8 +1,8 @@
 #pragma once
-// What `lumaslam run` reads from: a recorded dataset (through the DatasetPlayer) or a live V4L2
-// camera (drivers/v4l2), behind the one FrameSource interface, with what the rest of the run
-// needs to know about it: the frame size, the camera intrinsics, the photometric files (if any)
-// and a description for stats.json.
+// What `lumaslam run` reads from: a recorded dataset (through the DatasetPlayer) or a live
+// camera (drivers/v4l2, drivers/libcamera), behind the one FrameSource interface, with what the
+// rest of the run needs to know about it: the frame size, the camera intrinsics, the photometric
+// files (if any) and a description for stats.json.
 //
 // A live camera's intrinsics come from a DSO camera.txt (`--camera` or the `camera:` key); the
 // capture size is that file's unless v4l2.width/height say otherwise (then they must agree);
@@ -23,6 +23,7 @@
 #include "core/error.h"
 #include "gpio/triggered_source.h"
 #include "io/dataset.h"
+#include "libcamera/libcamera_source.h"
 #include "pipeline/dataset_player.h"
 #include "v4l2/v4l2_source.h"
 
@@ -39,7 +40,8 @@ struct RunInput {
   std::unique_ptr<io::Dataset> dataset;
   std::unique_ptr<pipeline::DatasetPlayer> player;
   std::unique_ptr<drivers::v4l2::V4l2Source> v4l2;
-  std::unique_ptr<drivers::gpio::TriggeredSource> trigger;  // wraps v4l2 when configured
+  std::unique_ptr<drivers::libcam::LibcameraSource> libcamera;
+  std::unique_ptr<drivers::gpio::TriggeredSource> trigger;  // wraps the camera when configured
 
   [[nodiscard]] pipeline::FrameSource& source() const;
   [[nodiscard]] const io::PhotometricFiles& photometric() const {
@@ -58,6 +60,10 @@ struct RunInput {
 // The V4L2 settings of the config for `device`, at `width` x `height`.
 drivers::v4l2::V4l2Config v4l2Config(const AppConfig& cfg, const std::string& device, int width,
                                      int height);
+
+// The libcamera settings of the config for `camera` (id or index), at `width` x `height`.
+drivers::libcam::LibcameraConfig libcameraConfig(const AppConfig& cfg, const std::string& camera,
+                                                 int width, int height);
 
 // The GPIO settings of the config; the trigger rate defaults to the camera's (fps).
 drivers::gpio::TriggerConfig triggerConfig(const AppConfig& cfg, double fps);

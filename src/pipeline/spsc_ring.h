@@ -45,7 +45,7 @@ class SpscRingOf {  // NOLINT(clang-analyzer-optin.performance.Padding)
  public:
   using value_type = T;
   struct PushResult {
-    bool dropped = false;      // the ring was full and the oldest entry was removed
+    bool dropped = false;     // the ring was full and the oldest entry was removed
     T dropped_value = Empty;  // that entry: the producer now owns it
   };
 

@@ -5,6 +5,10 @@
 add_executable(hil_v4l2_test v4l2_hil_test.cpp)
 target_link_libraries(hil_v4l2_test PRIVATE lumaslam_options lumaslam_v4l2 lumaslam_alloc_counter
                                             GTest::gtest GTest::gtest_main)
+add_executable(hil_libcamera_test libcamera_hil_test.cpp)
+target_link_libraries(hil_libcamera_test PRIVATE lumaslam_options lumaslam_libcamera
+                                                 lumaslam_alloc_counter GTest::gtest
+                                                 GTest::gtest_main)
 add_executable(hil_gpio_test gpio_hil_test.cpp)
 target_link_libraries(hil_gpio_test PRIVATE lumaslam_options lumaslam_gpio lumaslam_alloc_counter
                                             GTest::gtest GTest::gtest_main)

@@ -7,6 +7,7 @@
 //
 // Under TCG, edges closer than about 10 ms coalesce: the injected edges are spaced 15 ms and
 // more apart.
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cmath>
@@ -247,6 +248,8 @@ TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
   cfg.pulse_ns = 15 * kMs;  // the camera's exposure in pulse-width mode
   cfg.match.offset_ns = 0;  // the camera stamps the exposure start
   cfg.match.window_ns = 10 * kMs;
+  cfg.thread.policy = pipeline::SchedPolicy::Fifo;  // as the service runs it (root in the VM)
+  cfg.thread.priority = 47;
   auto src = TriggeredSource::open(camera, cfg);
   ASSERT_TRUE(src) << src.error().message;
   ASSERT_TRUE((*src)->start());
@@ -267,8 +270,9 @@ TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
       "residual max %.2f ms mean %.2f ms, %llu late\n",
       static_cast<unsigned long long>(s.pulses),
       static_cast<unsigned long long>(camera.risingEdgesSeen()), frames.size(),
-      static_cast<unsigned long long>(s.match.matched), static_cast<double>(s.match.max_abs_residual_ns) / 1e6,
-      s.match.mean_residual_ns / 1e6, static_cast<unsigned long long>(s.late_pulses));
+      static_cast<unsigned long long>(s.match.matched),
+      static_cast<double>(s.match.max_abs_residual_ns) / 1e6, s.match.mean_residual_ns / 1e6,
+      static_cast<unsigned long long>(s.late_pulses));
   // 3 s at 20 Hz: 60 periods; a late wake-up under emulation skips one, never bunches.
   EXPECT_GE(s.pulses + s.late_pulses, 58U);
   EXPECT_LE(s.pulses, 61U);
@@ -281,19 +285,22 @@ TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
   EXPECT_EQ(s.match.sequence_slips, 0U);
   EXPECT_LE(s.match.unmatched_edges, 1U);  // the last pulse, if its frame came after stop
   EXPECT_EQ(s.ring_drops, 0U);
+  ASSERT_FALSE(frames.empty());
+  // The pulses keep an absolute cadence: each lies near t0 + k x 50 ms (a late wake-up delays
+  // one pulse, never the ones after it).
+  std::vector<double> phase_ms;
   for (std::size_t i = 0; i < frames.size(); ++i) {
     EXPECT_TRUE(frames[i].has(pipeline::FlagTriggerPresent)) << "frame " << i;
     EXPECT_LE(frames[i].t_trigger_ns, frames[i].t_sensor_ns) << "frame " << i;
-    if (i > 0 && !frames[i - 1].has(pipeline::FlagTriggerPresent)) {
-      continue;
-    }
-    if (i > 0) {
-      // The pulses keep the cadence: multiples of 50 ms (a skipped period doubles it).
-      const double gap = static_cast<double>(frames[i].t_trigger_ns - frames[i - 1].t_trigger_ns);
-      const double periods = gap / (50.0 * kMs);
-      EXPECT_NEAR(periods, std::round(periods), 0.2) << "frame " << i;
-    }
+    const double since = static_cast<double>(frames[i].t_trigger_ns - frames[0].t_trigger_ns);
+    const double periods = since / (50.0 * kMs);
+    phase_ms.push_back(std::abs(periods - std::round(periods)) * 50.0);
   }
+  std::sort(phase_ms.begin(), phase_ms.end());
+  std::printf("trigger cadence: phase error p50 %.2f ms, max %.2f ms\n",
+              phase_ms[phase_ms.size() / 2], phase_ms.back());
+  EXPECT_LT(phase_ms[phase_ms.size() / 2], 2.0);
+  EXPECT_LT(phase_ms.back(), 15.0);
   if (alloc::available()) {
     EXPECT_EQ(s.gpio_thread_allocations, 0) << "the trigger thread allocated after warm-up";
   }
@@ -386,7 +393,8 @@ TEST(GpioHil, StrobeModeMatchesEdgesToFramesAndCountsMissingAndSpuriousOnes) {
       static_cast<unsigned long long>(s.match.matched),
       static_cast<unsigned long long>(s.match.unmatched_frames),
       static_cast<unsigned long long>(s.match.unmatched_edges),
-      static_cast<unsigned long long>(s.match.sequence_slips), static_cast<double>(s.match.max_abs_residual_ns) / 1e6);
+      static_cast<unsigned long long>(s.match.sequence_slips),
+      static_cast<double>(s.match.max_abs_residual_ns) / 1e6);
   ASSERT_EQ(frames.size(), kFrames);
   EXPECT_EQ(s.edges_read, kFrames - 2 + 1);
   EXPECT_EQ(s.match.matched, kFrames - 2);

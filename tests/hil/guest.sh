@@ -81,6 +81,27 @@ elif [ -f $X/gpio-sim.ko ]; then
   check "gpio-sim set-up" 1
 fi
 
+# libcamera on vimc (built by scripts/hil.sh). libcamera finds media devices through udev:
+# systemd-udevd runs in the root (SYSTEMD_IGNORE_CHROOT: it refuses a chroot otherwise).
+setup_vimc() {
+  [ -f $X/vimc.ko ] || { step "SKIP libcamera: no vimc.ko for this kernel (scripts/hil.sh log)"; return 1; }
+  for m in videobuf2-vmalloc videobuf2-v4l2 v4l2-tpg; do modprobe $m; done
+  insmod $X/vimc.ko || return 1
+  inroot env SYSTEMD_IGNORE_CHROOT=1 /lib/systemd/systemd-udevd --daemon || return 1
+  inroot env SYSTEMD_IGNORE_CHROOT=1 udevadm trigger &&
+    inroot env SYSTEMD_IGNORE_CHROOT=1 udevadm settle --timeout=60 || return 1
+  step "vimc + udevd: $(ls /dev/media* /dev/video* 2>&1 | tr '\n' ' ')"
+  VIMC_UP=1
+}
+VIMC_UP=""
+if setup_vimc; then
+  inroot env LUMASLAM_HIL_LIBCAMERA=1 LIBCAMERA_LOG_LEVELS="${HIL_LIBCAMERA_LOG:-*:WARN}" \
+    "$BUILD/tests/hil/hil_libcamera_test" --gtest_output="xml:$OUT/hil_libcamera_test.xml"
+  check hil_libcamera_test $?
+elif [ -f $X/vimc.ko ]; then
+  check "vimc + udevd set-up" 1
+fi
+
 # The command-line tools on the device.
 LUMASLAM=$BUILD/src/app/lumaslam
 inroot "$LUMASLAM" probe --source v4l2:/dev/video0 --size 640x480 --frames 5 >"$R$OUT/probe.txt" 2>&1
@@ -135,6 +156,34 @@ if [ -n "$GPIO_SYSFS" ]; then
 fi
 step "run: ${frames:-0} frames in $(cat "$R$OUT/run.log" | tail -1)"
 check "lumaslam run --source v4l2 (SIGTERM ${HIL_RUN_SECONDS:-10} s after streaming started)" $st
+
+# libcamera through the command line: probe, and a short run (vimc gives no exposure: the frames
+# say so, and the run goes on with the exposure unknown).
+if [ -n "$VIMC_UP" ]; then
+  inroot "$LUMASLAM" probe --source libcamera:0 --size 636x480 --frames 5 >"$R$OUT/probe-libcamera.txt" 2>&1
+  st=$?
+  grep -q "^  0: platform/vimc" "$R$OUT/probe-libcamera.txt" && grep -q "^capture: .* BGR888 636x480" "$R$OUT/probe-libcamera.txt" &&
+    [ "$(grep -c ' exposure-unknown' "$R$OUT/probe-libcamera.txt")" -ge 5 ] || st=1
+  check "lumaslam probe --source libcamera:0" $st
+  LRUN=$OUT/run-libcamera
+  printf 'threads:\n  lock_memory: false\n' >"$R$OUT/run-libcamera.yaml"
+  chroot "$R" /.hil/busybox env -i PATH=/usr/bin:/bin HOME=/tmp "$LUMASLAM" run --source libcamera:0 \
+    --camera "$SRC/tests/hil/vimc/camera.txt" --config "$OUT/run-libcamera.yaml" --photometric off \
+    --out "$LRUN" --quiet >"$R$OUT/run-libcamera.log" 2>&1 &
+  pid=$!
+  i=0; while ! grep -q ": streaming " "$R$OUT/run-libcamera.log" 2>/dev/null && [ $i -lt 600 ]; do sleep 0.1; i=$((i + 1)); done
+  sleep 5
+  kill -TERM $pid
+  wait $pid
+  st=$?
+  tr -d ' \n' <"$R$LRUN/stats.json" >/tmp/lstats.min 2>/dev/null
+  lframes=$(sed -n 's/.*"frames":{[^}]*"in":\([0-9]*\).*/\1/p' /tmp/lstats.min)
+  [ "${lframes:-0}" -ge 10 ] || { step "run-libcamera: only ${lframes:-0} frames in"; st=1; }
+  grep -q '"format":"libcamera"' /tmp/lstats.min && grep -q '"exposure_unknown":[1-9]' /tmp/lstats.min ||
+    { step "run-libcamera: stats.json lacks the libcamera source or its counters"; st=1; }
+  step "run-libcamera: ${lframes:-0} frames in, $(tail -1 "$R$OUT/run-libcamera.log")"
+  check "lumaslam run --source libcamera:0 (SIGTERM 5 s after streaming started)" $st
+fi
 
 step "done: $fails failed"
 [ $fails -eq 0 ]

@@ -156,8 +156,13 @@ TEST_F(RunCli, MissingOrWrongCameraDeviceIsDeviceErrorNamingIt) {
   EXPECT_EQ(o.exit_code, 3);
   EXPECT_THAT(o.err, HasSubstr("nope.txt"));
   o = run({"run", "--source", "libcamera:0"});
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_THAT(o.err, HasSubstr("libcamera:0: a camera needs its intrinsics"));
+  // This machine has no camera libcamera could use (the HIL VM has vimc).
+  o = run(
+      {"run", "--source", "libcamera:0", "--camera", cam.string(), "--out", (dir_ / "o").string()});
   EXPECT_EQ(o.exit_code, 4);
-  EXPECT_THAT(o.err, HasSubstr("libcamera"));
+  EXPECT_THAT(o.err, HasSubstr("libcamera:0: no such camera (libcamera sees"));
   o = run({"probe", "--source", "v4l2:/dev/null"});
   EXPECT_EQ(o.exit_code, 4);
   EXPECT_THAT(o.err, HasSubstr("/dev/null: not a V4L2 device"));

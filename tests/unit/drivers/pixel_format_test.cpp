@@ -44,6 +44,10 @@ std::vector<std::uint8_t> makeBuffer(PixelFormat f, std::size_t stride) {
           row[2 * x] = static_cast<std::uint8_t>(v);
           row[2 * x + 1] = static_cast<std::uint8_t>(x % 2 == 0 ? 0x10 : 0xF0);  // U / V
           break;
+        case PixelFormat::Rgb24:
+        case PixelFormat::Bgr24:  // grey: R = G = B, whose luma is exact
+          row[3 * x] = row[3 * x + 1] = row[3 * x + 2] = static_cast<std::uint8_t>(v);
+          break;
       }
     }
   }
@@ -51,7 +55,7 @@ std::vector<std::uint8_t> makeBuffer(PixelFormat f, std::size_t stride) {
 }
 
 TEST(PixelFormat, EveryFormatGivesTheGreyPlaneWithPaddedRows) {
-  for (PixelFormat f : kAutoOrder) {
+  for (PixelFormat f : kAllFormats) {
     SCOPED_TRACE(toString(f));
     const std::size_t stride = static_cast<std::size_t>(kW * bytesPerPixel(f)) + 5;  // padded
     const std::vector<std::uint8_t> buf = makeBuffer(f, stride);
@@ -66,7 +70,7 @@ TEST(PixelFormat, EveryFormatGivesTheGreyPlaneWithPaddedRows) {
 }
 
 TEST(PixelFormat, AShortBufferIsRefusedAndNothingWritten) {
-  for (PixelFormat f : kAutoOrder) {
+  for (PixelFormat f : kAllFormats) {
     SCOPED_TRACE(toString(f));
     const auto stride = static_cast<std::size_t>(kW) * static_cast<std::size_t>(bytesPerPixel(f));
     const std::vector<std::uint8_t> buf = makeBuffer(f, stride);
@@ -87,8 +91,30 @@ TEST(PixelFormat, AShortBufferIsRefusedAndNothingWritten) {
   }
 }
 
-TEST(PixelFormat, NamesAndFourccsRoundTrip) {
+TEST(PixelFormat, ColourBecomesBt601LumaInEitherByteOrder) {
+  // One pixel each of red, green, blue, as R,G,B bytes and as B,G,R bytes.
+  const std::uint8_t rgb[] = {255, 0, 0, 0, 255, 0, 0, 0, 255};
+  const std::uint8_t bgr[] = {0, 0, 255, 0, 255, 0, 255, 0, 0};
+  Image<std::uint8_t> a(3, 1);
+  Image<std::uint8_t> b(3, 1);
+  ASSERT_TRUE(toGrey8(PixelFormat::Rgb24, rgb, sizeof rgb, sizeof rgb, a.view()));
+  ASSERT_TRUE(toGrey8(PixelFormat::Bgr24, bgr, sizeof bgr, sizeof bgr, b.view()));
+  // 0.299 / 0.587 / 0.114 of 255, in 1/256 steps.
+  EXPECT_EQ(a(0, 0), 77);
+  EXPECT_EQ(a(1, 0), 149);  // 150 * 255 / 256 = 149.4
+  EXPECT_EQ(a(2, 0), 29);
+  for (int x = 0; x < 3; ++x) {
+    EXPECT_EQ(a(x, 0), b(x, 0)) << x;
+  }
+  // "auto" never picks colour: a grey format of the device always wins.
   for (PixelFormat f : kAutoOrder) {
+    EXPECT_NE(f, PixelFormat::Rgb24);
+    EXPECT_NE(f, PixelFormat::Bgr24);
+  }
+}
+
+TEST(PixelFormat, NamesAndFourccsRoundTrip) {
+  for (PixelFormat f : kAllFormats) {
     EXPECT_EQ(fromFourcc(fourcc(f)), f);
     EXPECT_EQ(parsePixelFormat(toString(f)), f);
   }
