@@ -2,9 +2,10 @@
 # The whole test suite, as CI runs it (.ci/run calls exactly this):
 #   1. installs missing Debian packages (scripts/deps.sh)
 #   2. format check (clang-format) over every tracked C++ file
-#   3. dev build (warnings as errors) + every ctest test (unit, integration, and hil: the V4L2
-#      driver and `lumaslam run` against the kernel's vivid in an x86_64 VM, scripts/hil.sh;
-#      skipped with the reason where qemu or the kernel package cannot be had)
+#   3. dev build (warnings as errors) + every ctest test (unit, integration, and hil: the V4L2,
+#      libcamera and GPIO drivers and `lumaslam run` against the kernel's vivid, vimc and
+#      gpio-sim in an x86_64 VM, scripts/hil.sh; skipped with the reason where qemu or the
+#      kernel packages cannot be had)
 #   4. clang-tidy over src/, tests/ and bench/
 #   5. ASan+UBSan build + every unit and integration test
 #   6. TSan build of the threaded tests (label tsan) + those tests

@@ -125,41 +125,36 @@ Result<GpioLine> GpioLine::find(const LineSpec& spec) {
   return g;
 }
 
-Result<GpioLine> GpioLine::openOutput(const LineSpec& spec, const char* consumer, int initial) {
+Result<GpioLine> GpioLine::request(const LineSpec& spec, const char* consumer, int type,
+                                   int initial, const char* what) {
   auto g = find(spec);
   if (!g) {
     return g;
   }
   gpiod_line_request_config cfg{};
   cfg.consumer = consumer;
-  cfg.request_type = GPIOD_LINE_REQUEST_DIRECTION_OUTPUT;
+  cfg.request_type = type;
   cfg.flags = spec.active_low ? GPIOD_LINE_REQUEST_FLAG_ACTIVE_LOW : 0;
-  if (gpiod_line_request(g->line_, &cfg, initial != 0 ? 1 : 0) != 0) {
+  if (gpiod_line_request(g->line_, &cfg, initial) != 0) {
     const int e = errno;
-    g->line_ = nullptr;
-    return deviceError(fmt::format("{}: cannot request {} as an output: {}", where(spec),
-                                   g->description_, errText(e)));
+    g->line_ = nullptr;  // not ours: the chip is closed with g
+    return deviceError(fmt::format("{}: cannot request {} {}: {}", where(spec), g->description_,
+                                   what, errText(e)));
   }
   return g;
 }
 
-Result<GpioLine> GpioLine::openEvents(const LineSpec& spec, const char* consumer, EdgeKind edge) {
-  auto g = find(spec);
-  if (!g) {
-    return g;
-  }
-  gpiod_line_request_config cfg{};
-  cfg.consumer = consumer;
-  cfg.request_type = edge == EdgeKind::Rising ? GPIOD_LINE_REQUEST_EVENT_RISING_EDGE
-                                              : GPIOD_LINE_REQUEST_EVENT_FALLING_EDGE;
-  cfg.flags = spec.active_low ? GPIOD_LINE_REQUEST_FLAG_ACTIVE_LOW : 0;
-  if (gpiod_line_request(g->line_, &cfg, 0) != 0) {
-    const int e = errno;
-    g->line_ = nullptr;
-    return deviceError(fmt::format("{}: cannot request edge events on {}: {}", where(spec),
-                                   g->description_, errText(e)));
-  }
-  return g;
+Result<GpioLine> GpioLine::openOutput(const LineSpec& spec, const char* consumer, int initial) {
+  return request(spec, consumer, GPIOD_LINE_REQUEST_DIRECTION_OUTPUT, initial != 0 ? 1 : 0,
+                 "as an output");
+}
+
+Result<GpioLine> GpioLine::openEvents(const LineSpec& spec, const char* consumer,
+                                      EdgeKind edge) {
+  return request(spec, consumer,
+                 edge == EdgeKind::Rising ? GPIOD_LINE_REQUEST_EVENT_RISING_EDGE
+                                          : GPIOD_LINE_REQUEST_EVENT_FALLING_EDGE,
+                 0, "for edge events");
 }
 
 Result<void> GpioLine::set(int value) {
