@@ -149,8 +149,7 @@ Result<GpioLine> GpioLine::openOutput(const LineSpec& spec, const char* consumer
                  "as an output");
 }
 
-Result<GpioLine> GpioLine::openEvents(const LineSpec& spec, const char* consumer,
-                                      EdgeKind edge) {
+Result<GpioLine> GpioLine::openEvents(const LineSpec& spec, const char* consumer, EdgeKind edge) {
   return request(spec, consumer,
                  edge == EdgeKind::Rising ? GPIOD_LINE_REQUEST_EVENT_RISING_EDGE
                                           : GPIOD_LINE_REQUEST_EVENT_FALLING_EDGE,

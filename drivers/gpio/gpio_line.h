@@ -69,8 +69,8 @@ class GpioLine {
  private:
   static Result<GpioLine> find(const LineSpec& spec);
   // find() + gpiod_line_request of `type` (GPIOD_LINE_REQUEST_*); `what` names it in errors.
-  static Result<GpioLine> request(const LineSpec& spec, const char* consumer, int type,
-                                  int initial, const char* what);
+  static Result<GpioLine> request(const LineSpec& spec, const char* consumer, int type, int initial,
+                                  const char* what);
 
   gpiod_chip* chip_ = nullptr;
   gpiod_line* line_ = nullptr;
