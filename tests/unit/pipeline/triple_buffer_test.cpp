@@ -207,8 +207,11 @@ TEST(PhotometricStage, KeepsEachVersionsTablesForALaterStageUntilItReleasesThem)
       (*pool)->release(i);
     }
   });
+  // At least 2000 frames, and on until the consumer has seen 20 versions change: on a loaded
+  // 2-core machine the writer may get few turns in 2000 frames (once only 8 versions).
   constexpr int kFrames = 2000;
-  for (int f = 0; f < kFrames; ++f) {
+  constexpr int kMaxFrames = 2'000'000;
+  for (int f = 0; f < kMaxFrames && (f < kFrames || checked.load() < 20); ++f) {
     SlotIndex i = kInvalidSlot;
     while ((i = (*pool)->tryAcquire()) == kInvalidSlot) {
       std::this_thread::yield();
