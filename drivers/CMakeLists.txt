@@ -1,6 +1,6 @@
 # Hardware sources behind pipeline::FrameSource (DESIGN.md §6). Headers are included as
 # "common/...", "v4l2/...": the drivers/ directory is on the include path of these targets.
-lumaslam_add_library(lumaslam_driver_common SOURCES common/recovery.cpp DEPS lumaslam_core)
+lumaslam_add_library(lumaslam_driver_common SOURCES common/recovery.cpp common/sequence.cpp DEPS lumaslam_core)
 target_include_directories(lumaslam_driver_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 
 # V4L2 needs only the kernel's UAPI headers (linux-libc-dev), present wherever libc6-dev is.

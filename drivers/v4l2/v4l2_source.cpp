@@ -601,7 +601,7 @@ void V4l2Source::fault(const char* what, int err) {
                  config_.recovery.backoff_initial_ns / kNsPerMs);
   }
   setState(recovery_.state());
-  resync_after_reopen_ = true;
+  sequence_.resync();
 }
 
 bool V4l2Source::tryRecover() {
@@ -770,35 +770,15 @@ Result<pipeline::SourceStatus> V4l2Source::next(pipeline::FrameSlot& slot) {
     m.t_sensor_ns = t_dq;
     ++stats_.timestamps_substituted;
   }
-  // Sequence: continue the 64-bit count; the driver's 32-bit one may wrap and restarts at 0
-  // after a reopen, where the lost frames are estimated from the time gap.
-  if (!have_last_) {
-    last_out_seq_ = b.sequence;
-    have_last_ = true;
-  } else if (resync_after_reopen_) {
-    std::uint64_t missing = 0;
-    if (negotiated_.fps > 0.0 && m.t_sensor_ns > last_t_ns_) {
-      const double periods =
-          static_cast<double>(m.t_sensor_ns - last_t_ns_) * 1e-9 * negotiated_.fps;
-      missing = static_cast<std::uint64_t>(std::max(0.0, std::round(periods) - 1.0));
-    }
+  // Sequence: the 64-bit count goes on across wraps and reopens (common/sequence.h).
+  sequence_.setFps(negotiated_.fps);
+  const SequenceTracker::Step step = sequence_.next(b.sequence, m.t_sensor_ns);
+  if (step.gap) {
     ++stats_.gaps;
-    stats_.frames_lost += missing;
+    stats_.frames_lost += step.lost;
     m.flags |= pipeline::FlagDroppedBefore;
-    last_out_seq_ += 1 + missing;
-  } else {
-    const std::uint32_t delta = b.sequence - last_drv_seq_;
-    if (delta > 1U) {
-      ++stats_.gaps;
-      stats_.frames_lost += delta - 1U;
-      m.flags |= pipeline::FlagDroppedBefore;
-    }
-    last_out_seq_ += std::max<std::uint32_t>(delta, 1U);
   }
-  resync_after_reopen_ = false;
-  last_drv_seq_ = b.sequence;
-  last_t_ns_ = m.t_sensor_ns;
-  m.sequence = last_out_seq_;
+  m.sequence = step.sequence;
   if (num_requests_ == 0 || !readControlsFromRequest(b.index, m)) {
     if (num_requests_ > 0) {
       ++stats_.request_errors;  // read the current values instead

@@ -41,6 +41,7 @@
 #include <string>
 
 #include "common/recovery.h"
+#include "common/sequence.h"
 #include "core/error.h"
 #include "pipeline/frame_source.h"
 #include "v4l2/pixel_format.h"
@@ -188,11 +189,7 @@ class V4l2Source final : public pipeline::FrameSource {
   double exposure_scale_us_ = 0.0;  // µs per unit of exposure_cid_; 0 = unknown
   std::uint32_t gain_cid_ = 0;
   // Sequence continuity: 64-bit output sequence = base_ + driver sequence.
-  bool have_last_ = false;
-  std::uint64_t last_out_seq_ = 0;
-  std::uint32_t last_drv_seq_ = 0;
-  std::int64_t last_t_ns_ = 0;
-  bool resync_after_reopen_ = false;
+  SequenceTracker sequence_;
   std::int64_t last_frame_ns_ = 0;
   int timeouts_in_row_ = 0;
 };

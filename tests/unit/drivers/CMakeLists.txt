@@ -6,3 +6,5 @@ lumaslam_add_test(drivers_recovery_test SOURCES recovery_test.cpp DEPS lumaslam_
                   LABELS unit)
 lumaslam_add_test(drivers_edge_matcher_test SOURCES edge_matcher_test.cpp DEPS lumaslam_gpio
                   LABELS unit)
+lumaslam_add_test(drivers_sequence_test SOURCES sequence_test.cpp DEPS lumaslam_driver_common
+                  LABELS unit)
