@@ -109,6 +109,9 @@ libcamera:
   exposure_us: 0
   gain: -1                # -1: leave; >= 0: AnalogueGain, when the camera has it
   timeout_ms: 1000        # no frame for this long is counted as a timeout
+  reacquire_backoff_ms: 100  # a camera that disconnects is re-acquired by id when libcamera
+  reacquire_backoff_max_ms: 5000  # sees it again; attempts back off, doubling
+  max_reacquire_attempts: 0  # per disconnect; 0: keep trying
 
 # A GPIO line beside the camera (libgpiod; docs/CAMERAS.md "Trigger wiring"). trigger: drive an
 # output with one pulse per frame (a camera in external-trigger mode exposes on it); strobe: watch
@@ -122,6 +125,9 @@ trigger:
   active_low: false
   rate_hz: 0              # trigger: pulses per second (0: v4l2.fps)
   pulse_us: 1000          # trigger: pulse width (the exposure, for pulse-width trigger modes)
+  # pulse_plan_us: [2500, 5000, 10000]  # trigger: an exposure plan, widths cycled pulse by pulse
+  exposure_from_pulse: false  # trigger: frames the driver reports without exposure take their
+                              # pulse's width (a camera exposing for the pulse width)
   edge: rising            # strobe: rising | falling
   offset_us: 0            # how long after its edge the driver stamps a frame (0: start of exposure)
   window_us: 5000         # the edge is within +- this of the expected time, or the frame has none

@@ -13,18 +13,19 @@ void EdgeMatcher::popFront(std::uint32_t n) {
   size_ -= n;
 }
 
-void EdgeMatcher::addEdge(std::int64_t t_ns) {
+void EdgeMatcher::addEdge(std::int64_t t_ns, std::int64_t width_ns) {
   ++counters_.edges;
   if (size_ == ring_.size()) {
     popFront(1);
     ++counters_.overflow;
     ++counters_.unmatched_edges;
   }
-  ring_[(head_ + size_) % ring_.size()] = {t_ns, next_index_++};
+  ring_[(head_ + size_) % ring_.size()] = {t_ns, next_index_++, width_ns};
   ++size_;
 }
 
-std::int64_t EdgeMatcher::matchFrame(std::uint64_t sequence, std::int64_t t_frame_ns) {
+std::int64_t EdgeMatcher::matchFrame(std::uint64_t sequence, std::int64_t t_frame_ns,
+                                     std::int64_t* width_ns) {
   ++counters_.frames;
   const std::int64_t expected = t_frame_ns - config_.offset_ns;
   const std::int64_t lo = expected - config_.window_ns;
@@ -68,6 +69,9 @@ std::int64_t EdgeMatcher::matchFrame(std::uint64_t sequence, std::int64_t t_fram
   counters_.max_abs_residual_ns = std::max(counters_.max_abs_residual_ns, best_abs);
   residual_sum_ns_ += static_cast<double>(edge.t_ns - expected);
   counters_.mean_residual_ns = residual_sum_ns_ / static_cast<double>(counters_.matched);
+  if (width_ns != nullptr) {
+    *width_ns = edge.width_ns;
+  }
   return edge.t_ns;
 }
 

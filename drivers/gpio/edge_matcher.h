@@ -47,10 +47,13 @@ class EdgeMatcher {
  public:
   explicit EdgeMatcher(MatchConfig config);
 
-  // An edge at t_ns (not earlier than the previous edge).
-  void addEdge(std::int64_t t_ns);
-  // A frame: returns its edge's time, or -1 when it has none.
-  std::int64_t matchFrame(std::uint64_t sequence, std::int64_t t_frame_ns);
+  // An edge at t_ns (not earlier than the previous edge); width_ns: the pulse width we drove
+  // (trigger mode), handed back with the match.
+  void addEdge(std::int64_t t_ns, std::int64_t width_ns = 0);
+  // A frame: returns its edge's time, or -1 when it has none; *width_ns (if given) gets the
+  // matched edge's width.
+  std::int64_t matchFrame(std::uint64_t sequence, std::int64_t t_frame_ns,
+                          std::int64_t* width_ns = nullptr);
   // End of stream: the pending edges are unmatched.
   void finish();
 
@@ -62,6 +65,7 @@ class EdgeMatcher {
   struct Pending {
     std::int64_t t_ns;
     std::uint64_t index;
+    std::int64_t width_ns;
   };
   [[nodiscard]] const Pending& at(std::uint32_t i) const {
     return ring_[(head_ + i) % ring_.size()];

@@ -47,12 +47,16 @@ const char* toString(TriggerMode m) {
 
 Result<std::unique_ptr<TriggeredSource>> TriggeredSource::open(pipeline::FrameSource& inner,
                                                                const TriggerConfig& config) {
-  if (config.mode == TriggerMode::Trigger &&
-      (!(config.rate_hz > 0.0) || config.pulse_ns <= 0 ||
-       static_cast<double>(config.pulse_ns) >= 1e9 / config.rate_hz)) {
-    return usageError(fmt::format(
-        "trigger: the pulse ({} us) must be positive and shorter than the period ({:.0f} us)",
-        config.pulse_ns / 1000, config.rate_hz > 0.0 ? 1e6 / config.rate_hz : 0.0));
+  if (config.mode == TriggerMode::Trigger) {
+    std::vector<std::int64_t> widths = config.pulse_plan_ns;
+    widths.push_back(config.pulse_ns);
+    for (const std::int64_t w : widths) {
+      if (!(config.rate_hz > 0.0) || w <= 0 || static_cast<double>(w) >= 1e9 / config.rate_hz) {
+        return usageError(fmt::format(
+            "trigger: a pulse ({} us) must be positive and shorter than the period ({:.0f} us)",
+            w / 1000, config.rate_hz > 0.0 ? 1e6 / config.rate_hz : 0.0));
+      }
+    }
   }
   auto line = config.mode == TriggerMode::Trigger
                   ? GpioLine::openOutput(config.line, config.consumer.c_str(), 0)
@@ -71,7 +75,16 @@ TriggeredSource::TriggeredSource(pipeline::FrameSource& inner, const TriggerConf
       line_description_(line_.description()),
       matcher_(config.match),
       ring_(std::max<std::uint32_t>(config.match.capacity, 2)),
-      pulse_ns_(config.pulse_ns) {}
+      pulse_ns_(config.pulse_ns) {
+  // Records outlive their ring entry by 4 ring lengths of pulses (a lagging reader loses
+  // only records the ring itself would have dropped, and the seqlock tells which).
+  std::uint64_t n = 1;
+  while (n < 4ULL * ring_.capacity()) {
+    n <<= 1U;
+  }
+  records_ = std::make_unique<PulseRecord[]>(n);  // NOLINT(cppcoreguidelines-avoid-c-arrays)
+  records_mask_ = n - 1;
+}
 
 TriggeredSource::~TriggeredSource() {
   stop();
@@ -116,9 +129,25 @@ void TriggeredSource::stop() {
 }
 
 void TriggeredSource::drain() {
-  std::int64_t t = 0;
-  while (ring_.tryPop(t)) {
-    matcher_.addEdge(t);
+  std::int64_t v = 0;
+  while (ring_.tryPop(v)) {
+    if (config_.mode == TriggerMode::Strobe) {
+      matcher_.addEdge(v);
+      continue;
+    }
+    const PulseRecord& rec = records_[static_cast<std::uint64_t>(v) & records_mask_];
+    if (rec.seq.load(std::memory_order_acquire) != v) {
+      ++records_lost_;
+      continue;
+    }
+    const std::int64_t t = rec.t_ns.load(std::memory_order_relaxed);
+    const std::int64_t w = rec.width_ns.load(std::memory_order_relaxed);
+    std::atomic_thread_fence(std::memory_order_acquire);
+    if (rec.seq.load(std::memory_order_relaxed) != v) {
+      ++records_lost_;
+      continue;
+    }
+    matcher_.addEdge(t, w);
   }
 }
 
@@ -129,10 +158,16 @@ Result<pipeline::SourceStatus> TriggeredSource::next(pipeline::FrameSlot& slot) 
   }
   drain();
   pipeline::FrameMeta& m = slot.meta;
-  const std::int64_t t = matcher_.matchFrame(m.sequence, m.t_sensor_ns);
+  std::int64_t width = 0;
+  const std::int64_t t = matcher_.matchFrame(m.sequence, m.t_sensor_ns, &width);
   if (t >= 0) {
     m.t_trigger_ns = t;
     m.flags |= pipeline::FlagTriggerPresent;
+    if (config_.exposure_from_pulse && width > 0 && m.has(pipeline::FlagExposureUnknown)) {
+      m.exposure_us = static_cast<float>(static_cast<double>(width) * 1e-3);
+      m.flags &= ~static_cast<std::uint32_t>(pipeline::FlagExposureUnknown);
+      ++exposure_from_pulse_;
+    }
   } else {
     m.t_trigger_ns = -1;
     m.flags &= ~static_cast<std::uint32_t>(pipeline::FlagTriggerPresent);
@@ -152,6 +187,7 @@ void TriggeredSource::triggerLoop() {
   const auto period = static_cast<std::int64_t>(std::llround(1e9 / config_.rate_hz));
   std::int64_t t_next = pipeline::monotonicNs() + period;
   std::uint64_t n = 0;
+  std::uint64_t k = 0;  // pulse number: its record, its place in the plan
   std::uint64_t alloc_base = 0;
   while (sleepUntil(t_next, stop_)) {
     const std::int64_t woke = pipeline::monotonicNs();
@@ -161,16 +197,25 @@ void TriggeredSource::triggerLoop() {
       t_next += ((woke - t_next) / period + 1) * period;
       continue;
     }
+    const std::int64_t planned = config_.pulse_plan_ns.empty()
+                                     ? pulse_ns_.load(std::memory_order_relaxed)
+                                     : config_.pulse_plan_ns[k % config_.pulse_plan_ns.size()];
+    const std::int64_t width = std::clamp<std::int64_t>(planned, 1, period * 9 / 10);
     // The pulse's time is when we raise the line (the pin changes within the ioctl).
     const std::int64_t t_edge = pipeline::monotonicNs();
+    PulseRecord& rec = records_[k & records_mask_];
+    rec.seq.store(-1, std::memory_order_relaxed);
+    std::atomic_thread_fence(std::memory_order_release);
+    rec.t_ns.store(t_edge, std::memory_order_relaxed);
+    rec.width_ns.store(width, std::memory_order_relaxed);
+    rec.seq.store(static_cast<std::int64_t>(k), std::memory_order_release);
     if (auto r = line_.set(1); !r) {
       lineError(r.error());
       t_next += period;
       continue;
     }
-    ring_.push(t_edge);
-    const std::int64_t width =
-        std::clamp<std::int64_t>(pulse_ns_.load(std::memory_order_relaxed), 1, period * 9 / 10);
+    ring_.push(static_cast<std::int64_t>(k));
+    ++k;
     // A pulse is finished even when stop() comes during it (a cut exposure is a bad frame).
     const std::atomic<bool> never{false};
     sleepUntil(t_edge + width, never);
@@ -225,7 +270,8 @@ TriggerStats TriggeredSource::stats() const {
   s.late_pulses = late_pulses_.load();
   s.edges_read = edges_read_.load();
   s.line_errors = line_errors_.load();
-  s.ring_drops = ring_.droppedCount();
+  s.ring_drops = ring_.droppedCount() + records_lost_;
+  s.exposure_from_pulse = exposure_from_pulse_;
   s.gpio_thread_allocations = thread_allocations_.load();
   s.match = matcher_.counters();
   s.thread = thread_outcome_;

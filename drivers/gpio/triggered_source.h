@@ -1,10 +1,12 @@
 #pragma once
 // A camera source with a GPIO line beside it (issue 7, docs/CAMERAS.md "Trigger wiring"):
 //
-//   trigger  a thread drives an output line with one pulse per frame period (rate_hz; the pulse
-//            width is the exposure for cameras in pulse-width trigger mode: pulse_ns, or what
-//            setPulseWidthNs() last asked, e.g. from an exposure plan) and records each pulse's
-//            rising time;
+//   trigger  a thread drives an output line with one pulse per frame period (rate_hz) and
+//            records each pulse's rising time and width. The width is the exposure for cameras
+//            in pulse-width trigger mode: an exposure plan (pulse_plan_ns, cycled pulse by
+//            pulse: varied exposures for the response calibration) or else pulse_ns / what
+//            setPulseWidthNs() last asked. With exposure_from_pulse, a frame the driver reports
+//            without exposure takes its matched pulse's width as exposure_us (counted);
 //   strobe   a thread waits for edges on an input line (the camera's strobe / exposure-active
 //            output) and records their kernel time stamps.
 //
@@ -25,6 +27,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/error.h"
 #include "gpio/edge_matcher.h"
@@ -42,8 +45,10 @@ enum class TriggerMode { Trigger, Strobe };
 struct TriggerConfig {
   TriggerMode mode = TriggerMode::Strobe;
   LineSpec line;
-  double rate_hz = 30.0;              // trigger: pulses per second
-  std::int64_t pulse_ns = 1'000'000;  // trigger: pulse width
+  double rate_hz = 30.0;                    // trigger: pulses per second
+  std::int64_t pulse_ns = 1'000'000;        // trigger: pulse width
+  std::vector<std::int64_t> pulse_plan_ns;  // trigger: widths cycled per pulse (empty: pulse_ns)
+  bool exposure_from_pulse = false;   // trigger: exposure-unknown frames take their pulse's width
   EdgeKind edge = EdgeKind::Rising;   // strobe: the edge that marks a frame
   MatchConfig match;                  // frame stamp - edge time, window, pending edges
   std::string consumer = "lumaslam";  // shown by gpioinfo
@@ -58,6 +63,7 @@ struct TriggerStats {
   std::uint64_t edges_read = 0;   // strobe: edges read from the line
   std::uint64_t line_errors = 0;  // set/wait/read failures (logged once per episode)
   std::uint64_t ring_drops = 0;   // times the source thread fell behind by a whole ring
+  std::uint64_t exposure_from_pulse = 0;      // frames whose exposure_us is their pulse's width
   std::int64_t gpio_thread_allocations = -1;  // after its first 10 pulses/edges; -1 not counted
   MatchCounters match;
   pipeline::ThreadOutcome thread;  // what the GPIO thread's scheduling request achieved
@@ -82,7 +88,8 @@ class TriggeredSource final : public pipeline::FrameSource {
   Result<pipeline::SourceStatus> next(pipeline::FrameSlot& slot) override;
   void stop() override;
 
-  // Trigger mode: width of the pulses from the next one on (clamped to 90 % of the period).
+  // Trigger mode without a plan: width of the pulses from the next one on (clamped to 90 % of
+  // the period).
   void setPulseWidthNs(std::int64_t ns) { pulse_ns_.store(ns, std::memory_order_relaxed); }
 
   [[nodiscard]] TriggerStats stats() const;
@@ -100,7 +107,18 @@ class TriggeredSource final : public pipeline::FrameSource {
   GpioLine line_;
   std::string line_description_;
   EdgeMatcher matcher_;
+  // Strobe: edge times. Trigger: pulse numbers k, each pulse's time and width in records_[k %
+  // size] (a seqlock per record: a record the trigger thread has since reused is dropped).
   pipeline::SpscRingOf<std::int64_t, -1> ring_;
+  struct PulseRecord {
+    std::atomic<std::int64_t> seq{-1};
+    std::atomic<std::int64_t> t_ns{0};
+    std::atomic<std::int64_t> width_ns{0};
+  };
+  std::unique_ptr<PulseRecord[]> records_;  // NOLINT(cppcoreguidelines-avoid-c-arrays)
+  std::uint64_t records_mask_ = 0;
+  std::uint64_t records_lost_ = 0;         // source thread
+  std::uint64_t exposure_from_pulse_ = 0;  // source thread
   pipeline::ThreadHandle thread_;
   pipeline::ThreadOutcome thread_outcome_;
   std::atomic<bool> stop_{false};

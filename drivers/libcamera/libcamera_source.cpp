@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <libcamera/camera.h>
 #include <libcamera/camera_manager.h>
 #include <libcamera/control_ids.h>
@@ -19,6 +20,7 @@
 #include <poll.h>
 #include <sys/eventfd.h>
 #include <sys/mman.h>
+#include <thread>
 #include <unistd.h>
 #include <utility>
 
@@ -26,6 +28,8 @@
 #include <spdlog/spdlog.h>
 
 #include "common/errno_text.h"
+#include "common/sequence.h"
+#include "pipeline/alloc_counter.h"
 #include "pipeline/clock.h"
 #include "pipeline/frame.h"
 #include "pipeline/spsc_ring.h"
@@ -78,10 +82,18 @@ std::string cameraLine(std::size_t i, const lc::Camera& cam) {
 }  // namespace
 
 struct LibcameraSource::Impl {
+  using IndexRing = pipeline::SpscRingOf<std::uint32_t, 0xFFFFFFFFU>;
+
   LibcameraConfig config;
+  std::string where;  // "libcamera:<as asked>"
   std::unique_ptr<lc::CameraManager> manager;
+  std::string camera_id;  // resolved at open; a re-acquire looks for this id
+  LibcameraNegotiated negotiated;
+
+  // The camera session: built by openCamera(), torn down by closeCamera() (a disconnect).
   std::shared_ptr<lc::Camera> camera;
   bool acquired = false;
+  bool started = false;
   std::unique_ptr<lc::CameraConfiguration> camera_config;
   lc::Stream* stream = nullptr;
   std::unique_ptr<lc::FrameBufferAllocator> allocator;
@@ -98,18 +110,27 @@ struct LibcameraSource::Impl {
   lc::ControlList start_controls;
   int stride = 0;
 
-  // libcamera's thread -> the source thread.
-  std::unique_ptr<pipeline::SpscRingOf<std::uint32_t, 0xFFFFFFFFU>> completed;
+  // Staging: frames converted on libcamera's thread, handed to the source thread. A staging
+  // image goes free -> (handler) -> completed -> (next) -> free; each ring has one producer.
+  struct Staged {
+    ImageU8 image;
+    pipeline::FrameMeta meta;  // sequence: the driver's 32-bit value; extended in next()
+    bool ok = false;           // converted (a failed buffer still returns its slot)
+  };
+  std::vector<Staged> staged;
+  std::unique_ptr<IndexRing> free_slots;  // source thread -> handler
+  std::unique_ptr<IndexRing> completed;   // handler -> source thread
   int event_fd = -1;
+  std::atomic<bool> accepting{false};  // the handler converts and requeues only while set
+  std::atomic<int> in_handler{0};
   std::atomic<bool> disconnected{false};
-  bool running = false;
 
   // The source thread's.
-  std::uint64_t last_sequence32 = 0;
-  std::uint64_t last_sequence64 = 0;
-  std::uint64_t sequence_high = 0;
-  bool have_sequence = false;
+  Recovery recovery{RecoveryConfig{}};
+  std::atomic<DeviceState> state{DeviceState::Closed};
+  SequenceTracker sequence;
   std::int64_t waited_ms = 0;
+
   std::atomic<std::uint64_t> frames{0};
   std::atomic<std::uint64_t> gaps{0};
   std::atomic<std::uint64_t> frames_lost{0};
@@ -120,7 +141,9 @@ struct LibcameraSource::Impl {
   std::atomic<std::uint64_t> exposure_unknown{0};
   std::atomic<std::uint64_t> gain_unknown{0};
   std::atomic<std::uint64_t> timestamps_substituted{0};
-  bool disconnect_logged = false;
+  std::atomic<std::uint64_t> dropped_behind{0};
+  std::atomic<std::uint64_t> disconnects{0};
+  std::atomic<std::uint64_t> handler_allocations{0};
 
   Impl() = default;
   Impl(const Impl&) = delete;
@@ -128,24 +151,7 @@ struct LibcameraSource::Impl {
   Impl(Impl&&) = delete;
   Impl& operator=(Impl&&) = delete;
   ~Impl() {
-    if (running && camera) {
-      camera->stop();
-    }
-    if (camera) {
-      camera->requestCompleted.disconnect(this);
-      camera->disconnected.disconnect(this);
-    }
-    requests.clear();
-    for (Mapping& m : mappings) {
-      if (m.base != MAP_FAILED) {
-        ::munmap(m.base, m.length);
-      }
-    }
-    allocator.reset();
-    if (acquired) {
-      camera->release();
-    }
-    camera.reset();
+    closeCamera();
     if (manager) {
       manager->stop();
     }
@@ -154,21 +160,86 @@ struct LibcameraSource::Impl {
     }
   }
 
-  // libcamera's thread: hand the request over, wake the source thread. Never blocks.
+  void wake() const {
+    const std::uint64_t one = 1;
+    (void)::write(event_fd, &one, sizeof one);
+  }
+
+  // libcamera's thread. Never blocks; allocates only inside libcamera's requeue.
   void onRequestCompleted(lc::Request* r) {
-    if (r->status() == lc::Request::RequestCancelled) {
+    in_handler.fetch_add(1);
+    if (accepting.load()) {
+      if (r->status() == lc::Request::RequestCancelled) {
+        cancelled.fetch_add(1, std::memory_order_relaxed);
+      } else {
+        const std::uint64_t a0 = alloc::threadCount();
+        stage(static_cast<std::uint32_t>(r->cookie()), *r);
+        r->reuse(lc::Request::ReuseBuffers);
+        if (camera->queueRequest(r) < 0) {
+          requeue_errors.fetch_add(1, std::memory_order_relaxed);
+        }
+        handler_allocations.fetch_add(alloc::threadCount() - a0, std::memory_order_relaxed);
+      }
+    } else if (r->status() == lc::Request::RequestCancelled) {
       cancelled.fetch_add(1, std::memory_order_relaxed);
+    }
+    in_handler.fetch_sub(1);
+  }
+
+  // The completed buffer into a free staging image with its metadata (libcamera's thread).
+  void stage(std::uint32_t idx, lc::Request& r) {
+    std::uint32_t s = 0;
+    if (!free_slots->tryPop(s)) {
+      dropped_behind.fetch_add(1, std::memory_order_relaxed);
       return;
     }
-    completed->tryPush(static_cast<std::uint32_t>(r->cookie()));
-    const std::uint64_t one = 1;
-    (void)::write(event_fd, &one, sizeof one);
+    Staged& st = staged[s];
+    const lc::FrameMetadata& fm = buffers[idx]->metadata();
+    st.ok = false;
+    if (fm.status == lc::FrameMetadata::FrameSuccess && !fm.planes().empty()) {
+      const Mapping& m = mappings[idx];
+      const std::size_t used = std::min<std::size_t>(fm.planes()[0].bytesused, m.plane0_length);
+      st.ok = v4l2::toGrey8(conversion, m.plane0, used, static_cast<std::size_t>(stride),
+                            st.image.view());
+    }
+    if (st.ok) {
+      pipeline::FrameMeta& meta = st.meta;
+      meta.flags = pipeline::FlagNone;
+      meta.sequence = fm.sequence;
+      const lc::ControlList& md = r.metadata();
+      if (const auto ts = md.get(lc::controls::SensorTimestamp)) {
+        meta.t_sensor_ns = *ts;
+      } else {
+        meta.t_sensor_ns = static_cast<std::int64_t>(fm.timestamp);
+        timestamps_substituted.fetch_add(1, std::memory_order_relaxed);
+      }
+      if (const auto e = md.get(lc::controls::ExposureTime)) {
+        meta.exposure_us = static_cast<float>(*e);
+      } else {
+        meta.exposure_us = 0.0F;
+        meta.flags |= pipeline::FlagExposureUnknown;
+      }
+      if (const auto g = md.get(lc::controls::AnalogueGain)) {
+        meta.analogue_gain = *g;
+      } else {
+        meta.analogue_gain = 1.0F;
+        meta.flags |= pipeline::FlagGainUnknown;
+      }
+      meta.t_trigger_ns = -1;
+    }
+    completed->tryPush(s);  // never full: it holds at most staged.size() indices
+    wake();
   }
+
   void onDisconnected() {
+    disconnects.fetch_add(1, std::memory_order_relaxed);
     disconnected.store(true);
-    const std::uint64_t one = 1;
-    (void)::write(event_fd, &one, sizeof one);
+    wake();
   }
+
+  Result<void> openCamera(bool first);
+  Result<void> startCamera();
+  void closeCamera();
 };
 
 Result<std::vector<std::string>> listCameras() {
@@ -188,61 +259,62 @@ Result<std::vector<std::string>> listCameras() {
   return out;
 }
 
-Result<std::unique_ptr<LibcameraSource>> LibcameraSource::open(const LibcameraConfig& config) {
-  auto impl = std::make_unique<Impl>();
-  impl->config = config;
-  const std::string where = fmt::format("libcamera:{}", config.camera);
-  quietLibcameraLog();
-  impl->manager = std::make_unique<lc::CameraManager>();
-  if (const int r = impl->manager->start(); r < 0) {
-    impl->manager.reset();
-    return deviceError(
-        fmt::format("{}: the libcamera camera manager did not start: {}", where, errText(-r)));
-  }
-  const auto cams = impl->manager->cameras();
-  std::string listing;
-  for (std::size_t i = 0; i < cams.size(); ++i) {
-    listing += (i != 0U ? "; " : "") + cameraLine(i, *cams[i]);
-  }
-  if (isIndex(config.camera)) {
-    const auto i = static_cast<std::size_t>(std::stoul(config.camera));
-    if (i < cams.size()) {
-      impl->camera = cams[i];
+Result<void> LibcameraSource::Impl::openCamera(bool first) {
+  const auto cams = manager->cameras();
+  if (first) {
+    std::string listing;
+    for (std::size_t i = 0; i < cams.size(); ++i) {
+      listing += (i != 0U ? "; " : "") + cameraLine(i, *cams[i]);
     }
+    if (isIndex(config.camera)) {
+      const auto i = static_cast<std::size_t>(std::stoul(config.camera));
+      if (i < cams.size()) {
+        camera = cams[i];
+      }
+    } else {
+      camera = manager->get(config.camera);
+    }
+    if (!camera) {
+      return deviceError(
+          fmt::format("{}: no such camera ({})", where,
+                      cams.empty() ? "libcamera sees no camera" : "libcamera sees " + listing));
+    }
+    camera_id = camera->id();
   } else {
-    impl->camera = impl->manager->get(config.camera);
+    camera = manager->get(camera_id);
+    if (!camera) {
+      return deviceError(fmt::format("{}: {} is not back yet", where, camera_id));
+    }
   }
-  if (!impl->camera) {
-    return deviceError(
-        fmt::format("{}: no such camera ({})", where,
-                    cams.empty() ? "libcamera sees no camera" : "libcamera sees " + listing));
-  }
-  if (const int r = impl->camera->acquire(); r < 0) {
-    return deviceError(fmt::format("{}: cannot acquire {}: {}", where, impl->camera->id(),
+  if (const int r = camera->acquire(); r < 0) {
+    return deviceError(fmt::format("{}: cannot acquire {}: {}", where, camera->id(),
                                    r == -EBUSY ? "in use by another process" : errText(-r)));
   }
-  impl->acquired = true;
+  acquired = true;
 
-  // The stream: the first grey-capable format the camera takes at this size.
-  impl->camera_config = impl->camera->generateConfiguration({lc::StreamRole::Viewfinder});
-  if (!impl->camera_config || impl->camera_config->size() != 1) {
+  // The stream: the first grey-capable format the camera takes at this size (after a
+  // re-acquire: the format and size of the first open, or an error).
+  camera_config = camera->generateConfiguration({lc::StreamRole::Viewfinder});
+  if (!camera_config || camera_config->size() != 1) {
     return deviceError(fmt::format("{}: the camera offers no viewfinder stream", where));
   }
-  lc::StreamConfiguration& sc = impl->camera_config->at(0);
-  const bool any_size = config.width <= 0 || config.height <= 0;
-  const lc::Size want = any_size ? sc.size
-                                 : lc::Size(static_cast<unsigned>(config.width),
-                                            static_cast<unsigned>(config.height));
+  lc::StreamConfiguration& sc = camera_config->at(0);
+  const int want_w = first ? config.width : negotiated.width;
+  const int want_h = first ? config.height : negotiated.height;
+  const std::string& want_format = first ? config.pixel_format : negotiated.pixel_format;
+  const bool any_size = want_w <= 0 || want_h <= 0;
+  const lc::Size want =
+      any_size ? sc.size : lc::Size(static_cast<unsigned>(want_w), static_cast<unsigned>(want_h));
   const FormatChoice* chosen = nullptr;
   std::string offered;
   for (const FormatChoice& f : kFormats) {
-    if (config.pixel_format != "auto" && config.pixel_format != f.name) {
+    if (want_format != "auto" && want_format != f.name) {
       continue;
     }
     sc.pixelFormat = f.format;
     sc.size = want;
     sc.bufferCount = static_cast<unsigned>(config.buffers);
-    const auto status = impl->camera_config->validate();
+    const auto status = camera_config->validate();
     if (status != lc::CameraConfiguration::Invalid && sc.pixelFormat == f.format) {
       chosen = &f;
       break;
@@ -250,35 +322,38 @@ Result<std::unique_ptr<LibcameraSource>> LibcameraSource::open(const LibcameraCo
     offered = sc.pixelFormat.toString();
   }
   if (chosen == nullptr) {
-    return deviceError(fmt::format("{}: the camera takes none of {} (it proposes {})", where,
-                                   config.pixel_format == "auto"
-                                       ? std::string("R8, YUV420, NV12, YUYV, BGR888, RGB888")
-                                       : config.pixel_format,
-                                   offered));
+    return deviceError(fmt::format(
+        "{}: the camera takes none of {} (it proposes {})", where,
+        want_format == "auto" ? std::string("R8, YUV420, NV12, YUYV, BGR888, RGB888") : want_format,
+        offered));
   }
   if (!any_size && sc.size != want) {
     return deviceError(fmt::format(
         "{}: the camera gives {}x{} for the requested {}x{} (a camera file for that size is "
         "needed)",
-        where, sc.size.width, sc.size.height, config.width, config.height));
+        where, sc.size.width, sc.size.height, want_w, want_h));
   }
-  if (const int r = impl->camera->configure(impl->camera_config.get()); r < 0) {
+  if (const int r = camera->configure(camera_config.get()); r < 0) {
     return deviceError(fmt::format("{}: configure failed: {}", where, errText(-r)));
   }
-  impl->conversion = chosen->conversion;
-  impl->stride = static_cast<int>(sc.stride);
-  impl->stream = sc.stream();
+  if (!first && static_cast<int>(sc.stride) != stride) {
+    return deviceError(
+        fmt::format("{}: the re-acquired camera has stride {}, not {}", where, sc.stride, stride));
+  }
+  conversion = chosen->conversion;
+  stride = static_cast<int>(sc.stride);
+  stream = sc.stream();
 
   // Buffers, mapped once; one reusable request each.
-  impl->allocator = std::make_unique<lc::FrameBufferAllocator>(impl->camera);
-  if (const int r = impl->allocator->allocate(impl->stream); r < 0) {
+  allocator = std::make_unique<lc::FrameBufferAllocator>(camera);
+  if (const int r = allocator->allocate(stream); r < 0) {
     return deviceError(fmt::format("{}: cannot allocate buffers: {}", where, errText(-r)));
   }
-  const auto& bufs = impl->allocator->buffers(impl->stream);
+  const auto& bufs = allocator->buffers(stream);
   for (std::size_t i = 0; i < bufs.size(); ++i) {
     lc::FrameBuffer* fb = bufs[i].get();
     const lc::FrameBuffer::Plane& p = fb->planes().at(0);
-    Impl::Mapping m;
+    Mapping m;
     m.length = static_cast<std::size_t>(p.offset) + p.length;
     m.base = ::mmap(nullptr, m.length, PROT_READ, MAP_SHARED, p.fd.get(), 0);
     if (m.base == MAP_FAILED) {
@@ -286,68 +361,140 @@ Result<std::unique_ptr<LibcameraSource>> LibcameraSource::open(const LibcameraCo
     }
     m.plane0 = static_cast<const std::uint8_t*>(m.base) + p.offset;
     m.plane0_length = p.length;
-    impl->mappings.push_back(m);
-    std::unique_ptr<lc::Request> req = impl->camera->createRequest(i);
-    if (!req || req->addBuffer(impl->stream, fb) < 0) {
+    mappings.push_back(m);
+    std::unique_ptr<lc::Request> req = camera->createRequest(i);
+    if (!req || req->addBuffer(stream, fb) < 0) {
       return deviceError(fmt::format("{}: cannot create request {}", where, i));
     }
-    impl->requests.push_back(std::move(req));
-    impl->buffers.push_back(fb);
-  }
-  impl->completed = std::make_unique<pipeline::SpscRingOf<std::uint32_t, 0xFFFFFFFFU>>(
-      static_cast<std::uint32_t>(bufs.size()));
-  impl->event_fd = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
-  if (impl->event_fd < 0) {
-    return deviceError(fmt::format("{}: eventfd: {}", where, errText(errno)));
+    requests.push_back(std::move(req));
+    buffers.push_back(fb);
   }
 
   // Controls the camera has, set at start.
-  const lc::ControlInfoMap& info = impl->camera->controls();
+  const lc::ControlInfoMap& info = camera->controls();
   LibcameraNegotiated n;
   n.exposure_control = info.find(&lc::controls::ExposureTime) != info.end();
   n.gain_control = info.find(&lc::controls::AnalogueGain) != info.end();
   const bool has_ae = info.find(&lc::controls::AeEnable) != info.end();
+  start_controls.clear();
   if (config.exposure == "manual") {
     if (!n.exposure_control) {
       return deviceError(
-          fmt::format("{}: exposure: manual, but the camera has no ExposureTime "
-                      "control",
-                      where));
+          fmt::format("{}: exposure: manual, but the camera has no ExposureTime control", where));
     }
     if (has_ae) {
-      impl->start_controls.set(lc::controls::AeEnable, false);
+      start_controls.set(lc::controls::AeEnable, false);
     }
-    impl->start_controls.set(lc::controls::ExposureTime,
-                             static_cast<std::int32_t>(std::lround(config.exposure_us)));
+    start_controls.set(lc::controls::ExposureTime,
+                       static_cast<std::int32_t>(std::lround(config.exposure_us)));
   } else if (config.exposure == "auto" && has_ae) {
-    impl->start_controls.set(lc::controls::AeEnable, true);
+    start_controls.set(lc::controls::AeEnable, true);
   }
   if (config.gain >= 0.0 && n.gain_control) {
-    impl->start_controls.set(lc::controls::AnalogueGain, static_cast<float>(config.gain));
+    start_controls.set(lc::controls::AnalogueGain, static_cast<float>(config.gain));
   }
   if (config.fps > 0.0 && info.find(&lc::controls::FrameDurationLimits) != info.end()) {
     const auto d = static_cast<std::int64_t>(std::llround(1e6 / config.fps));
     const std::array<std::int64_t, 2> limits{d, d};
-    impl->start_controls.set(lc::controls::FrameDurationLimits,
-                             lc::Span<const std::int64_t, 2>(limits));
+    start_controls.set(lc::controls::FrameDurationLimits, lc::Span<const std::int64_t, 2>(limits));
   }
 
-  n.id = impl->camera->id();
-  const auto model = impl->camera->properties().get(lc::properties::Model);
+  n.id = camera->id();
+  const auto model = camera->properties().get(lc::properties::Model);
   n.model = model ? *model : std::string();
   n.pixel_format = chosen->name;
   n.width = static_cast<int>(sc.size.width);
   n.height = static_cast<int>(sc.size.height);
-  n.stride = impl->stride;
+  n.stride = stride;
   n.buffers = static_cast<int>(bufs.size());
   n.libcamera_version = lc::CameraManager::version();
+  negotiated = std::move(n);
 
-  impl->camera->requestCompleted.connect(impl.get(), &Impl::onRequestCompleted);
-  impl->camera->disconnected.connect(impl.get(), &Impl::onDisconnected);
+  camera->requestCompleted.connect(this, &Impl::onRequestCompleted);
+  camera->disconnected.connect(this, &Impl::onDisconnected);
+  disconnected.store(false);
+  recovery.configured();
+  state.store(DeviceState::Configured, std::memory_order_relaxed);
+  return ok();
+}
 
+Result<void> LibcameraSource::Impl::startCamera() {
+  if (const int r = camera->start(&start_controls); r < 0) {
+    return deviceError(fmt::format("{}: start failed: {}", where, errText(-r)));
+  }
+  started = true;
+  accepting.store(true);
+  for (auto& req : requests) {
+    if (const int r = camera->queueRequest(req.get()); r < 0) {
+      return deviceError(fmt::format("{}: queueing a request failed: {}", where, errText(-r)));
+    }
+  }
+  return ok();
+}
+
+// Safe in any state. After it, libcamera's thread touches none of the session's objects.
+void LibcameraSource::Impl::closeCamera() {
+  accepting.store(false);
+  while (in_handler.load() != 0) {
+    std::this_thread::yield();
+  }
+  if (started && camera) {
+    camera->stop();  // cancels the queued requests (-ENODEV and nothing when disconnected)
+  }
+  started = false;
+  if (camera) {
+    camera->requestCompleted.disconnect(this);
+    camera->disconnected.disconnect(this);
+  }
+  requests.clear();
+  buffers.clear();
+  for (Mapping& m : mappings) {
+    if (m.base != MAP_FAILED) {
+      ::munmap(m.base, m.length);
+    }
+  }
+  mappings.clear();
+  allocator.reset();
+  if (acquired) {
+    camera->release();
+    acquired = false;
+  }
+  camera_config.reset();
+  stream = nullptr;
+  camera.reset();
+}
+
+Result<std::unique_ptr<LibcameraSource>> LibcameraSource::open(const LibcameraConfig& config) {
+  auto impl = std::make_unique<Impl>();
+  impl->config = config;
+  impl->where = fmt::format("libcamera:{}", config.camera);
+  impl->recovery = Recovery(config.recovery);
+  quietLibcameraLog();
+  impl->manager = std::make_unique<lc::CameraManager>();
+  if (const int r = impl->manager->start(); r < 0) {
+    impl->manager.reset();
+    return deviceError(fmt::format("{}: the libcamera camera manager did not start: {}",
+                                   impl->where, errText(-r)));
+  }
+  if (auto r = impl->openCamera(true); !r) {
+    return tl::unexpected<Error>(r.error());
+  }
+  const std::size_t n = static_cast<std::size_t>(std::max(config.buffers, 2));
+  impl->staged.resize(n);
+  impl->free_slots = std::make_unique<Impl::IndexRing>(static_cast<std::uint32_t>(n));
+  impl->completed = std::make_unique<Impl::IndexRing>(static_cast<std::uint32_t>(n));
+  for (std::size_t i = 0; i < n; ++i) {
+    impl->staged[i].image.resize(impl->negotiated.width, impl->negotiated.height);
+    impl->free_slots->tryPush(static_cast<std::uint32_t>(i));
+  }
+  impl->event_fd = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+  if (impl->event_fd < 0) {
+    return deviceError(fmt::format("{}: eventfd: {}", impl->where, errText(errno)));
+  }
+  impl->sequence.setFps(config.fps);
   auto src = std::unique_ptr<LibcameraSource>(new LibcameraSource(std::move(impl)));
-  src->negotiated_ = std::move(n);
-  src->name_ = where;
+  src->name_ = src->impl_->where;
+  src->negotiated_ = src->impl_->negotiated;
   return src;
 }
 
@@ -357,18 +504,14 @@ LibcameraSource::~LibcameraSource() = default;
 
 Result<void> LibcameraSource::start() {
   Impl& d = *impl_;
-  if (d.running) {
+  if (d.started) {
     return ok();
   }
-  if (const int r = d.camera->start(&d.start_controls); r < 0) {
-    return deviceError(fmt::format("{}: start failed: {}", name_, errText(-r)));
+  if (auto r = d.startCamera(); !r) {
+    return r;
   }
-  d.running = true;
-  for (auto& req : d.requests) {
-    if (const int r = d.camera->queueRequest(req.get()); r < 0) {
-      return deviceError(fmt::format("{}: queueing a request failed: {}", name_, errText(-r)));
-    }
-  }
+  d.recovery.streaming();
+  d.state.store(DeviceState::Streaming, std::memory_order_relaxed);
   spdlog::info("{}: streaming {} {}x{} (stride {}), {} buffers; exposure {}, gain {}", name_,
                negotiated_.pixel_format, negotiated_.width, negotiated_.height, negotiated_.stride,
                negotiated_.buffers,
@@ -379,21 +522,60 @@ Result<void> LibcameraSource::start() {
 
 void LibcameraSource::stop() {
   Impl& d = *impl_;
-  if (d.running) {
+  d.accepting.store(false);
+  while (d.in_handler.load() != 0) {
+    std::this_thread::yield();
+  }
+  if (d.started && d.camera) {
     d.camera->stop();  // completes the queued requests as cancelled
-    d.running = false;
+  }
+  d.started = false;
+  if (d.state.load(std::memory_order_relaxed) != DeviceState::Failed) {
+    d.state.store(DeviceState::Closed, std::memory_order_relaxed);
   }
 }
 
 Result<pipeline::SourceStatus> LibcameraSource::next(pipeline::FrameSlot& slot) {
   Impl& d = *impl_;
-  std::uint32_t idx = 0;
-  if (!d.completed->tryPop(idx)) {
-    if (d.disconnected.load()) {
-      if (!d.disconnect_logged) {
-        spdlog::error("{}: the camera disconnected; the stream ends", name_);
-        d.disconnect_logged = true;
+  std::uint32_t s = 0;
+  if (!d.completed->tryPop(s)) {
+    const std::int64_t now = pipeline::monotonicNs();
+    if (d.disconnected.load() &&
+        d.state.load(std::memory_order_relaxed) == DeviceState::Streaming) {
+      d.closeCamera();
+      if (d.recovery.fault(now)) {
+        spdlog::warn(
+            "{}: the camera disconnected; re-acquiring {} when it is back (backoff from "
+            "{} ms)",
+            name_, d.camera_id, d.config.recovery.backoff_initial_ns / 1'000'000);
       }
+      d.state.store(d.recovery.state(), std::memory_order_relaxed);
+      d.sequence.resync();
+    }
+    if (d.recovery.attemptDue(now)) {
+      d.closeCamera();
+      Result<void> r = d.openCamera(false);
+      if (r) {
+        r = d.startCamera();
+      }
+      if (r) {
+        d.recovery.attemptSucceeded();
+        d.state.store(DeviceState::Streaming, std::memory_order_relaxed);
+        spdlog::info("{}: streaming again (episode {}, {} attempts so far)", name_,
+                     d.recovery.counters().episodes, d.recovery.counters().attempts);
+      } else {
+        d.closeCamera();
+        d.recovery.attemptFailed(now);
+        d.state.store(d.recovery.state(), std::memory_order_relaxed);
+        if (d.recovery.state() == DeviceState::Failed) {
+          spdlog::error("{}: giving up after {} attempts: {}", name_,
+                        d.config.recovery.max_attempts, r.error().message);
+        } else {
+          spdlog::debug("{}: re-acquire failed: {}", name_, r.error().message);
+        }
+      }
+    }
+    if (d.state.load(std::memory_order_relaxed) == DeviceState::Failed) {
       return pipeline::SourceStatus::EndOfStream;
     }
     pollfd pfd{d.event_fd, POLLIN, 0};
@@ -402,79 +584,50 @@ Result<pipeline::SourceStatus> LibcameraSource::next(pipeline::FrameSlot& slot) 
     if (pr > 0) {
       (void)::read(d.event_fd, &count, sizeof count);
     }
-    if (!d.completed->tryPop(idx)) {
-      d.waited_ms += kSliceMs;
-      if (d.waited_ms >= d.config.timeout_ms) {
-        d.timeouts.fetch_add(1, std::memory_order_relaxed);
-        d.waited_ms = 0;
+    if (!d.completed->tryPop(s)) {
+      if (d.state.load(std::memory_order_relaxed) == DeviceState::Streaming) {
+        d.waited_ms += kSliceMs;
+        if (d.waited_ms >= d.config.timeout_ms) {
+          d.timeouts.fetch_add(1, std::memory_order_relaxed);
+          d.waited_ms = 0;
+        }
       }
       return pipeline::SourceStatus::NoFrame;
     }
   }
   d.waited_ms = 0;
-  lc::Request* req = d.requests[idx].get();
-  const lc::FrameMetadata& fm = d.buffers[idx]->metadata();
+  Impl::Staged& st = d.staged[s];
   pipeline::SourceStatus result = pipeline::SourceStatus::NoFrame;
-  if (fm.status != lc::FrameMetadata::FrameSuccess || fm.planes().empty()) {
+  if (!st.ok || slot.raw.width() != st.image.width() || slot.raw.height() != st.image.height()) {
     d.buffer_errors.fetch_add(1, std::memory_order_relaxed);
   } else {
-    const Impl::Mapping& m = d.mappings[idx];
-    const std::size_t used = std::min<std::size_t>(fm.planes()[0].bytesused, m.plane0_length);
-    if (!v4l2::toGrey8(d.conversion, m.plane0, used, static_cast<std::size_t>(d.stride),
-                       slot.raw.view())) {
-      d.buffer_errors.fetch_add(1, std::memory_order_relaxed);
-    } else {
-      pipeline::FrameMeta& meta = slot.meta;
-      meta.flags = pipeline::FlagNone;
-      // 32-bit sequence extended to 64 (a smaller value is a wrap); gaps flagged.
-      const std::uint64_t s32 = fm.sequence;
-      if (d.have_sequence && s32 < d.last_sequence32) {
-        d.sequence_high += std::uint64_t{1} << 32U;
-      }
-      const std::uint64_t seq = d.sequence_high + s32;
-      if (d.have_sequence && seq > d.last_sequence64 + 1) {
-        meta.flags |= pipeline::FlagDroppedBefore;
-        d.gaps.fetch_add(1, std::memory_order_relaxed);
-        d.frames_lost.fetch_add(seq - d.last_sequence64 - 1, std::memory_order_relaxed);
-      }
-      d.have_sequence = true;
-      d.last_sequence32 = s32;
-      d.last_sequence64 = seq;
-      meta.sequence = seq;
-      const lc::ControlList& md = req->metadata();
-      if (const auto ts = md.get(lc::controls::SensorTimestamp)) {
-        meta.t_sensor_ns = *ts;
-      } else {
-        meta.t_sensor_ns = static_cast<std::int64_t>(fm.timestamp);
-        d.timestamps_substituted.fetch_add(1, std::memory_order_relaxed);
-      }
-      if (const auto e = md.get(lc::controls::ExposureTime)) {
-        meta.exposure_us = static_cast<float>(*e);
-      } else {
-        meta.exposure_us = 0.0F;
-        meta.flags |= pipeline::FlagExposureUnknown;
-        d.exposure_unknown.fetch_add(1, std::memory_order_relaxed);
-      }
-      if (const auto g = md.get(lc::controls::AnalogueGain)) {
-        meta.analogue_gain = *g;
-      } else {
-        meta.analogue_gain = 1.0F;
-        meta.flags |= pipeline::FlagGainUnknown;
-        d.gain_unknown.fetch_add(1, std::memory_order_relaxed);
-      }
-      meta.t_trigger_ns = -1;
-      meta.t_enqueue_ns = pipeline::monotonicNs();
-      d.frames.fetch_add(1, std::memory_order_relaxed);
-      result = pipeline::SourceStatus::Frame;
+    std::memcpy(slot.raw.data(), st.image.data(), st.image.pixelCount());
+    pipeline::FrameMeta& meta = slot.meta;
+    meta = st.meta;
+    const SequenceTracker::Step step =
+        d.sequence.next(static_cast<std::uint32_t>(st.meta.sequence), st.meta.t_sensor_ns);
+    meta.sequence = step.sequence;
+    if (step.gap) {
+      meta.flags |= pipeline::FlagDroppedBefore;
+      d.gaps.fetch_add(1, std::memory_order_relaxed);
+      d.frames_lost.fetch_add(step.lost, std::memory_order_relaxed);
     }
-  }
-  req->reuse(lc::Request::ReuseBuffers);
-  if (d.running) {
-    if (const int r = d.camera->queueRequest(req); r < 0) {
-      d.requeue_errors.fetch_add(1, std::memory_order_relaxed);
+    if (meta.has(pipeline::FlagExposureUnknown)) {
+      d.exposure_unknown.fetch_add(1, std::memory_order_relaxed);
     }
+    if (meta.has(pipeline::FlagGainUnknown)) {
+      d.gain_unknown.fetch_add(1, std::memory_order_relaxed);
+    }
+    meta.t_enqueue_ns = pipeline::monotonicNs();
+    d.frames.fetch_add(1, std::memory_order_relaxed);
+    result = pipeline::SourceStatus::Frame;
   }
+  d.free_slots->tryPush(s);
   return result;
+}
+
+DeviceState LibcameraSource::state() const {
+  return impl_->state.load(std::memory_order_relaxed);
 }
 
 LibcameraStats LibcameraSource::stats() const {
@@ -490,7 +643,11 @@ LibcameraStats LibcameraSource::stats() const {
   s.exposure_unknown = d.exposure_unknown.load(std::memory_order_relaxed);
   s.gain_unknown = d.gain_unknown.load(std::memory_order_relaxed);
   s.timestamps_substituted = d.timestamps_substituted.load(std::memory_order_relaxed);
-  s.disconnected = d.disconnected.load();
+  s.dropped_behind = d.dropped_behind.load(std::memory_order_relaxed);
+  s.disconnects = d.disconnects.load(std::memory_order_relaxed);
+  s.libcamera_thread_allocations = d.handler_allocations.load(std::memory_order_relaxed);
+  s.recovery = d.recovery.counters();
+  s.state = d.state.load(std::memory_order_relaxed);
   return s;
 }
 

@@ -9,19 +9,25 @@
 //            allocated and mapped, one request per buffer created once and reused for ever.
 //   start    the camera starts with the configured controls (exposure/gain manual or auto,
 //            frame duration) and every request is queued.
-//   next     waits (poll on an eventfd the completion handler signals, in 100 ms slices) for
-//            a completed request; converts its buffer into the slot; fills the metadata of
-//            DESIGN.md §3 from the request's metadata: controls::SensorTimestamp (else the
-//            buffer's time stamp, counted), controls::ExposureTime and AnalogueGain (else
-//            flagged unknown and counted: vimc reports neither); sequence from the buffer,
-//            64-bit and with gaps flagged; then reuses and requeues the request.
+//   frames   libcamera's thread (the completion handler) converts each completed buffer into
+//            one of `buffers` staging images the source owns, reads the metadata of DESIGN.md
+//            §3 from the request (controls::SensorTimestamp, else the buffer's time stamp,
+//            counted; ExposureTime and AnalogueGain, else flagged unknown and counted: vimc
+//            reports neither) and requeues the request at once. The libcamera buffer's lifetime
+//            ends in the handler; the source thread never calls into libcamera per frame, so
+//            the allocations libcamera makes to requeue (Request::reuse(), the message
+//            Camera::queueRequest() posts to its pipeline thread) happen on libcamera's own
+//            thread, counted in `libcamera_thread_allocations`. With no staging image free (the
+//            pipeline is behind) the frame is dropped there, counted, and the request requeued.
+//   next     pops a staged frame (a lock-free ring; the handler signals an eventfd that next()
+//            polls in 100 ms slices), copies it into the slot (one memcpy), extends the 32-bit
+//            sequence to 64 bits with gaps flagged (common/sequence.h) and returns the staging
+//            image. The source thread allocates nothing per frame.
 //
-// Completed requests cross from libcamera's thread to the source thread through a lock-free
-// ring of request indices; the handler never blocks. A camera that disconnects ends the stream
-// (logged, counted; no re-acquire yet). Per frame our code allocates nothing, but requeueing
-// does (Request::reuse() and Camera::queueRequest(), which posts a message to libcamera's
-// pipeline thread): the source thread's count is about 5 per frame on this driver, measured in
-// the HIL test, against 0 for V4L2.
+// Faults (common/recovery.h): a camera that disconnects (Camera::disconnected: unplugged, its
+// driver unbound) is torn down and re-acquired by id with backoff once libcamera's hotplug sees
+// it again; next() returns NoFrame meanwhile; the re-acquired camera must take the same format
+// and size; past `recovery.max_attempts` (0 = never) the stream ends. Timeouts are counted.
 //
 // Thread-safety: FrameSource's (open/start on the owner's thread, next/stop on the source
 // thread); stats() from any thread (relaxed counters).
@@ -32,6 +38,7 @@
 #include <string>
 #include <vector>
 
+#include "common/recovery.h"
 #include "core/error.h"
 #include "pipeline/frame_source.h"
 
@@ -46,8 +53,9 @@ struct LibcameraConfig {
   double fps = 0.0;                // > 0: FrameDurationLimits, when the camera has it
   std::string exposure = "leave";  // leave | auto | manual (exposure_us)
   double exposure_us = 0.0;
-  double gain = -1.0;     // >= 0: AnalogueGain, when the camera has it
-  int timeout_ms = 1000;  // no frame for this long: counted as a timeout
+  double gain = -1.0;       // >= 0: AnalogueGain, when the camera has it
+  int timeout_ms = 1000;    // no frame for this long: counted as a timeout
+  RecoveryConfig recovery;  // re-acquire after a disconnect
 };
 
 struct LibcameraNegotiated {
@@ -74,7 +82,12 @@ struct LibcameraStats {
   std::uint64_t exposure_unknown = 0;
   std::uint64_t gain_unknown = 0;
   std::uint64_t timestamps_substituted = 0;  // no SensorTimestamp: the buffer's time stamp
-  bool disconnected = false;
+  std::uint64_t dropped_behind = 0;  // completed with no staging image free (pipeline behind)
+  std::uint64_t disconnects = 0;     // Camera::disconnected seen
+  // Allocations on libcamera's thread inside the completion handler (requeueing), all frames.
+  std::uint64_t libcamera_thread_allocations = 0;
+  RecoveryCounters recovery;
+  DeviceState state = DeviceState::Closed;
 };
 
 // The cameras libcamera sees: "index: id (model)" lines, for messages and `probe`.
@@ -99,6 +112,7 @@ class LibcameraSource final : public pipeline::FrameSource {
 
   [[nodiscard]] const LibcameraNegotiated& negotiated() const { return negotiated_; }
   [[nodiscard]] LibcameraStats stats() const;
+  [[nodiscard]] DeviceState state() const;
 
   struct Impl;  // libcamera's objects (the .cpp)
 

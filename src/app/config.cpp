@@ -49,6 +49,32 @@ class Section {
     }
     *out = x;
   }
+  // A list of 1..max_count integers in [lo, hi].
+  void integerList(const std::string& key, std::int64_t lo, std::int64_t hi, std::size_t max_count,
+                   std::vector<std::int64_t>* out) {
+    const YAML::Node v = get(key);
+    if (!v) {
+      return;
+    }
+    const auto bad = [&](const std::string& got) {
+      fail(v, fmt::format("key '{}': expected a list of 1 to {} integers in [{}, {}], got {}",
+                          qualified(key), max_count, lo, hi, got));
+    };
+    if (!v.IsSequence() || v.size() == 0 || v.size() > max_count) {
+      bad(v.IsSequence() ? fmt::format("{} entries", v.size()) : "'" + text(v) + "'");
+      return;
+    }
+    std::vector<std::int64_t> xs;
+    for (const YAML::Node& e : v) {
+      std::int64_t x = 0;
+      if (!e.IsScalar() || !YAML::convert<std::int64_t>::decode(e, x) || x < lo || x > hi) {
+        bad("'" + text(e) + "'");
+        return;
+      }
+      xs.push_back(x);
+    }
+    *out = std::move(xs);
+  }
   void integer(const std::string& key, int lo, int hi, int* out) {
     std::int64_t x = *out;
     integer(key, static_cast<std::int64_t>(lo), static_cast<std::int64_t>(hi), &x);
@@ -347,6 +373,9 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.real("exposure_us", 0.0, 1e8, &l.exposure_us);
     s.real("gain", -1.0, 1e6, &l.gain);
     s.integer("timeout_ms", 10, 600000, &l.timeout_ms);
+    s.integer("reacquire_backoff_ms", 1, 600000, &l.reacquire_backoff_ms);
+    s.integer("reacquire_backoff_max_ms", 1, 3600000, &l.reacquire_backoff_max_ms);
+    s.integer("max_reacquire_attempts", 0, 1000000, &l.max_reacquire_attempts);
     s.rejectUnknown();
   }
   {
@@ -359,6 +388,8 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.boolean("active_low", &t.active_low);
     s.real("rate_hz", 0.0, 10000.0, &t.rate_hz);
     s.integer("pulse_us", 1, 10'000'000, &t.pulse_us);
+    s.integerList("pulse_plan_us", 1, 10'000'000, 64, &t.pulse_plan_us);
+    s.boolean("exposure_from_pulse", &t.exposure_from_pulse);
     s.choice<std::string>("edge", {{"rising", "rising"}, {"falling", "falling"}}, &t.edge);
     s.integer("offset_us", -10'000'000, 10'000'000, &t.offset_us);
     s.integer("window_us", 1, 10'000'000, &t.window_us);

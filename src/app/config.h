@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "core/error.h"
 #include "pipeline/thread_table.h"
@@ -119,6 +120,9 @@ struct AppConfig {
     double exposure_us = 0.0;
     double gain = -1.0;  // -1: leave
     int timeout_ms = 1000;
+    int reacquire_backoff_ms = 100;  // after a disconnect: re-acquire by id, backoff doubling
+    int reacquire_backoff_max_ms = 5000;
+    int max_reacquire_attempts = 0;  // 0 = keep trying
   } libcamera;
   // A GPIO line beside a live camera (drivers/gpio/triggered_source.h, docs/CAMERAS.md).
   struct Trigger {
@@ -126,12 +130,14 @@ struct AppConfig {
     std::string chip;          // "" = find the line by name on any chip
     std::string line;          // offset (with chip) or name
     bool active_low = false;
-    double rate_hz = 0.0;         // trigger: 0 = v4l2.fps
-    int pulse_us = 1000;          // trigger: pulse width
-    std::string edge = "rising";  // strobe: rising | falling
-    int offset_us = 0;            // frame time stamp - edge time
-    int window_us = 5000;         // a frame's edge lies within +- this of the expected time
-    int pending_edges = 64;       // edges held for matching (memory bound)
+    double rate_hz = 0.0;                     // trigger: 0 = v4l2.fps
+    int pulse_us = 1000;                      // trigger: pulse width
+    std::vector<std::int64_t> pulse_plan_us;  // trigger: widths cycled per pulse (empty: pulse_us)
+    bool exposure_from_pulse = false;  // trigger: exposure-unknown frames take the pulse width
+    std::string edge = "rising";       // strobe: rising | falling
+    int offset_us = 0;                 // frame time stamp - edge time
+    int window_us = 5000;              // a frame's edge lies within +- this of the expected time
+    int pending_edges = 64;            // edges held for matching (memory bound)
   } trigger;
   struct Player {
     bool realtime = false;

@@ -126,7 +126,8 @@ int probeLibcamera(const SourceSpec& spec, const AppConfig& cfg, const ProbeOpti
       "%llu buffer errors%s\n",
       *got, o.frames, o.timeout_s, static_cast<unsigned long long>(st.gaps),
       static_cast<unsigned long long>(st.frames_lost), static_cast<unsigned long long>(st.timeouts),
-      static_cast<unsigned long long>(st.buffer_errors), st.disconnected ? ", disconnected" : "");
+      static_cast<unsigned long long>(st.buffer_errors),
+      st.disconnects != 0U ? ", disconnected" : "");
   (*src)->stop();
   return enoughFrames(n.id, *got, o);
 }

@@ -92,6 +92,12 @@ json RunInput::describeTrigger() const {
   if (c.mode == drivers::gpio::TriggerMode::Trigger) {
     j["rate_hz"] = c.rate_hz;
     j["pulse_us"] = static_cast<double>(c.pulse_ns) / 1e3;
+    json plan = json::array();
+    for (const std::int64_t w : c.pulse_plan_ns) {
+      plan.push_back(static_cast<double>(w) / 1e3);
+    }
+    j["pulse_plan_us"] = std::move(plan);
+    j["exposure_from_pulse"] = c.exposure_from_pulse;
   } else {
     j["edge"] = c.edge == drivers::gpio::EdgeKind::Rising ? "rising" : "falling";
   }
@@ -110,6 +116,7 @@ json RunInput::triggerStats() const {
           {"edges_read", s.edges_read},
           {"line_errors", s.line_errors},
           {"ring_drops", s.ring_drops},
+          {"exposure_from_pulse", s.exposure_from_pulse},
           {"gpio_thread_allocations",
            s.gpio_thread_allocations >= 0 ? json(s.gpio_thread_allocations) : json(nullptr)},
           {"frames", m.frames},
@@ -128,10 +135,21 @@ json RunInput::triggerStats() const {
             {"reason", s.thread.reason}}}};
 }
 
+namespace {
+
+json recoveryJson(const drivers::RecoveryCounters& r) {
+  return {{"episodes", r.episodes},
+          {"attempts", r.attempts},
+          {"failed_attempts", r.failed_attempts},
+          {"recoveries", r.recoveries}};
+}
+
+}  // namespace
+
 json RunInput::driverStats() const {
   if (libcamera) {
     const drivers::libcam::LibcameraStats s = libcamera->stats();
-    return {{"state", s.disconnected ? "failed" : "streaming"},
+    return {{"state", drivers::toString(s.state)},
             {"frames", s.frames},
             {"gaps", s.gaps},
             {"frames_lost", s.frames_lost},
@@ -139,10 +157,13 @@ json RunInput::driverStats() const {
             {"buffer_errors", s.buffer_errors},
             {"cancelled", s.cancelled},
             {"requeue_errors", s.requeue_errors},
+            {"dropped_behind", s.dropped_behind},
             {"exposure_unknown", s.exposure_unknown},
             {"gain_unknown", s.gain_unknown},
             {"timestamps_substituted", s.timestamps_substituted},
-            {"disconnected", s.disconnected}};
+            {"disconnects", s.disconnects},
+            {"libcamera_thread_allocations", s.libcamera_thread_allocations},
+            {"recovery", recoveryJson(s.recovery)}};
   }
   if (!v4l2) {
     return nullptr;
@@ -161,11 +182,7 @@ json RunInput::driverStats() const {
           {"exposure_unknown", s.exposure_unknown},
           {"request_errors", s.request_errors},
           {"monotonic_timestamps", v4l2->negotiated().monotonic_timestamps},
-          {"recovery",
-           {{"episodes", s.recovery.episodes},
-            {"attempts", s.recovery.attempts},
-            {"failed_attempts", s.recovery.failed_attempts},
-            {"recoveries", s.recovery.recoveries}}}};
+          {"recovery", recoveryJson(s.recovery)}};
 }
 
 drivers::v4l2::V4l2Config v4l2Config(const AppConfig& cfg, const std::string& device, int width,
@@ -208,6 +225,9 @@ drivers::libcam::LibcameraConfig libcameraConfig(const AppConfig& cfg, const std
   c.exposure_us = l.exposure_us;
   c.gain = l.gain;
   c.timeout_ms = l.timeout_ms;
+  c.recovery.backoff_initial_ns = static_cast<std::int64_t>(l.reacquire_backoff_ms) * 1'000'000;
+  c.recovery.backoff_max_ns = static_cast<std::int64_t>(l.reacquire_backoff_max_ms) * 1'000'000;
+  c.recovery.max_attempts = static_cast<std::uint32_t>(l.max_reacquire_attempts);
   return c;
 }
 
@@ -219,6 +239,10 @@ drivers::gpio::TriggerConfig triggerConfig(const AppConfig& cfg, double fps) {
   c.line = {t.chip, t.line, t.active_low};
   c.rate_hz = t.rate_hz > 0.0 ? t.rate_hz : fps;
   c.pulse_ns = static_cast<std::int64_t>(t.pulse_us) * 1000;
+  for (const std::int64_t w : t.pulse_plan_us) {
+    c.pulse_plan_ns.push_back(w * 1000);
+  }
+  c.exposure_from_pulse = t.exposure_from_pulse;
   c.edge = t.edge == "falling" ? drivers::gpio::EdgeKind::Falling : drivers::gpio::EdgeKind::Rising;
   c.match.offset_ns = static_cast<std::int64_t>(t.offset_us) * 1000;
   c.match.window_ns = static_cast<std::int64_t>(t.window_us) * 1000;

@@ -189,11 +189,15 @@ class PinWatchingCamera final : public pipeline::FrameSource {
   Result<void> start() override {
     watcher_ = std::thread([this] {
       int last = 0;
+      std::int64_t rose = 0;
       while (!stop_.load()) {
         const int v = simValue(0);
         if (v == 1 && last == 0) {
-          stamps_[(seen_.load() % kRing)] = monotonicNs();
+          rose = monotonicNs();
+          stamps_[(seen_.load() % kRing)] = rose;
           seen_.fetch_add(1);
+        } else if (v == 0 && last == 1 && seen_.load() > 0) {
+          widths_[(seen_.load() - 1) % kRing].store(monotonicNs() - rose);
         }
         last = v;
         std::this_thread::sleep_for(std::chrono::microseconds(500));
@@ -211,6 +215,8 @@ class PinWatchingCamera final : public pipeline::FrameSource {
     }
     slot.meta.sequence = delivered_;
     slot.meta.t_sensor_ns = stamps_[delivered_ % kRing];
+    slot.meta.flags = pipeline::FlagExposureUnknown;  // it exposes for the pulse, unreported
+    slot.meta.exposure_us = 0.0F;
     ++delivered_;
     return SourceStatus::Frame;
   }
@@ -228,6 +234,8 @@ class PinWatchingCamera final : public pipeline::FrameSource {
   PinWatchingCamera& operator=(PinWatchingCamera&&) = delete;
 
   [[nodiscard]] std::uint64_t risingEdgesSeen() const { return seen_.load(); }
+  // How long the pin stayed high for frame i, as this camera saw it (polling at 0.5 ms).
+  [[nodiscard]] std::int64_t highNs(std::uint64_t i) const { return widths_[i % kRing].load(); }
 
  private:
   static constexpr std::uint64_t kRing = 1024;
@@ -235,6 +243,7 @@ class PinWatchingCamera final : public pipeline::FrameSource {
   std::atomic<bool> stop_{false};
   std::atomic<std::uint64_t> seen_{0};
   std::array<std::int64_t, kRing> stamps_{};
+  std::array<std::atomic<std::int64_t>, kRing> widths_{};
   std::uint64_t delivered_ = 0;
 };
 
@@ -304,6 +313,62 @@ TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
   if (alloc::available()) {
     EXPECT_EQ(s.gpio_thread_allocations, 0) << "the trigger thread allocated after warm-up";
   }
+}
+
+// An exposure plan: the pulse widths cycle 10 / 20 / 30 ms, the pin stays high that long, and
+// every frame (the camera reports no exposure) takes its own pulse's width as its exposure.
+TEST(GpioHil, AnExposurePlanCyclesThePulseWidthAndEachFrameGetsItsOwnPulsesWidth) {
+  REQUIRE_GPIO_SIM();
+  PinWatchingCamera camera;
+  TriggerConfig cfg;
+  cfg.mode = TriggerMode::Trigger;
+  cfg.line = byName(kTriggerLine);
+  cfg.rate_hz = 20.0;
+  cfg.pulse_plan_ns = {10 * kMs, 20 * kMs, 30 * kMs};
+  cfg.exposure_from_pulse = true;
+  cfg.match.offset_ns = 0;
+  cfg.match.window_ns = 10 * kMs;
+  cfg.thread.policy = pipeline::SchedPolicy::Fifo;
+  cfg.thread.priority = 47;
+  auto src = TriggeredSource::open(camera, cfg);
+  ASSERT_TRUE(src) << src.error().message;
+  ASSERT_TRUE((*src)->start());
+  FrameSlot slot;
+  std::vector<pipeline::FrameMeta> frames;
+  const std::int64_t end = monotonicNs() + 2000 * kMs;
+  while (monotonicNs() < end) {
+    auto st = (*src)->next(slot);
+    ASSERT_TRUE(st) << st.error().message;
+    if (*st == SourceStatus::Frame) {
+      frames.push_back(slot.meta);
+    }
+  }
+  (*src)->stop();
+  const TriggerStats s = (*src)->stats();
+  ASSERT_GE(frames.size(), 30U);
+  std::vector<double> err_ms;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const double planned_us = 10000.0 * static_cast<double>(i % 3 + 1);
+    EXPECT_FALSE(frames[i].has(pipeline::FlagExposureUnknown)) << "frame " << i;
+    EXPECT_DOUBLE_EQ(frames[i].exposure_us, planned_us) << "frame " << i;
+    const std::int64_t high = camera.highNs(i);
+    if (high > 0) {
+      err_ms.push_back(std::abs(static_cast<double>(high) / 1e3 - planned_us) / 1e3);
+    }
+  }
+  ASSERT_GE(err_ms.size(), frames.size() - 1);  // the last pulse may end after stop's read
+  std::sort(err_ms.begin(), err_ms.end());
+  std::printf(
+      "exposure plan: %zu frames, exposure from the pulse for %llu; pin high vs plan: "
+      "p50 %.2f ms, max %.2f ms off\n",
+      frames.size(), static_cast<unsigned long long>(s.exposure_from_pulse),
+      err_ms[err_ms.size() / 2], err_ms.back());
+  EXPECT_EQ(s.exposure_from_pulse, frames.size());
+  EXPECT_EQ(s.match.unmatched_frames, 0U);
+  EXPECT_EQ(s.match.sequence_slips, 0U);
+  // The pin really follows the plan (the camera polls it every 0.5 ms under emulation).
+  EXPECT_LT(err_ms[err_ms.size() / 2], 3.0);
+  EXPECT_LT(err_ms.back(), 12.0);
 }
 
 // Frames at a fixed cadence on our clock, the stand-in for a free-running camera whose strobe

@@ -6,11 +6,13 @@
 // vimc reports only SensorTimestamp per frame: the exposure/gain-unknown path is what runs here;
 // exposure metadata needs a real sensor pipeline (docs/CAMERAS.md).
 #include <algorithm>
+#include <chrono>
 #include <cinttypes>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -115,6 +117,9 @@ TEST(LibcameraHil, CapturesFramesByIdWithMonotonicSensorTimestampsAndExposureUnk
   std::vector<FrameMeta> frames;
   std::vector<double> latency_ms;
   std::vector<double> means;
+  frames.reserve(64);  // the test's own bookkeeping must not count as the source's allocations
+  latency_ms.reserve(64);
+  means.reserve(64);
   std::uint64_t allocs_before = 0;
   const std::int64_t deadline = monotonicNs() + 30'000'000'000;
   while (frames.size() < 40 && monotonicNs() < deadline) {
@@ -146,9 +151,17 @@ TEST(LibcameraHil, CapturesFramesByIdWithMonotonicSensorTimestampsAndExposureUnk
       static_cast<double>(frames.back().sequence - frames.front().sequence);
   std::printf("libcamera: 40 frames, period %.2f ms per sequence step, %" PRIu64
               " lost, latency sensor stamp -> next() p50 %.2f ms max %.2f ms, picture mean %.1f,"
-              " %.1f allocations per frame on the source thread (libcamera's queueRequest)\n",
+              " allocations per frame: %.1f on the source thread, %.1f on libcamera's thread"
+              " (its requeue)\n",
               period_ms, s.frames_lost, latency_ms[latency_ms.size() / 2], latency_ms.back(),
-              means.back(), static_cast<double>(allocs) / 30.0);
+              means.back(), static_cast<double>(allocs) / 30.0,
+              static_cast<double>(s.libcamera_thread_allocations) /
+                  static_cast<double>(std::max<std::uint64_t>(s.frames + s.dropped_behind, 1)));
+  // The capture path of our source thread allocates nothing per frame (libcamera's requeue
+  // runs in its own thread, inside the completion handler).
+  if (alloc::available()) {
+    EXPECT_EQ(allocs, 0U) << "the source thread allocated in next() after warm-up";
+  }
   for (std::size_t i = 1; i < frames.size(); ++i) {
     EXPECT_GT(frames[i].sequence, frames[i - 1].sequence) << "frame " << i;
     EXPECT_GT(frames[i].t_sensor_ns, frames[i - 1].t_sensor_ns) << "frame " << i;
@@ -170,6 +183,67 @@ TEST(LibcameraHil, CapturesFramesByIdWithMonotonicSensorTimestampsAndExposureUnk
   // A real picture (vimc's test pattern through debayer and scaler), not a blank buffer.
   EXPECT_GT(means.back(), 5.0);
   EXPECT_LT(means.back(), 250.0);
+}
+
+// A pipeline that stops taking frames for a while: the completion handler finds no staging
+// image free, drops the frame there (counted) and requeues at once, so the camera never runs
+// out of buffers; the frames after the stall say how many were lost.
+//
+// Not tested here: unplug and re-acquire. libcamera 0.0.3 reports a camera's disconnect only
+// for pipelines that register for hot-unplug (its UVC handler alone); vimc's does not, so an
+// unbound vimc is never seen as disconnected, and stopping it then trips libcamera's own
+// assertion (queued requests never complete). docs/CAMERAS.md says so.
+TEST(LibcameraHil, APipelineThatStallsLosesFramesInTheHandlerCountedAndFlagged) {
+  REQUIRE_VIMC();
+  const auto [w, h] = vimcSize();
+  ASSERT_GT(w, 0);
+  auto src = LibcameraSource::open(baseConfig(w, h));
+  ASSERT_TRUE(src) << src.error().message;
+  LibcameraSource& cam = **src;
+  ASSERT_TRUE(cam.start());
+  FrameSlot slot;
+  slot.raw.resize(w, h);
+  std::vector<FrameMeta> frames;
+  const auto pump = [&](std::size_t want) {
+    const std::int64_t deadline = monotonicNs() + 30'000'000'000;
+    std::size_t got = 0;
+    while (got < want && monotonicNs() < deadline) {
+      auto st = cam.next(slot);
+      ASSERT_TRUE(st) << st.error().message;
+      ASSERT_NE(*st, SourceStatus::EndOfStream) << "the stream ended";
+      if (*st == SourceStatus::Frame) {
+        frames.push_back(slot.meta);
+        ++got;
+      }
+    }
+  };
+  pump(5);
+  ASSERT_EQ(frames.size(), 5U);
+  EXPECT_EQ(cam.stats().dropped_behind, 0U);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the pipeline stalls
+  pump(10);  // the staged ones, then the first frame after the drop, then more
+  ASSERT_EQ(frames.size(), 15U) << "the stream did not go on after the stall";
+  cam.stop();
+  const LibcameraStats s = cam.stats();
+  std::size_t flagged = 0;
+  for (std::size_t i = 1; i < frames.size(); ++i) {
+    EXPECT_GT(frames[i].sequence, frames[i - 1].sequence) << "frame " << i;
+    EXPECT_GT(frames[i].t_sensor_ns, frames[i - 1].t_sensor_ns) << "frame " << i;
+    EXPECT_EQ(frames[i].has(pipeline::FlagDroppedBefore),
+              frames[i].sequence > frames[i - 1].sequence + 1)
+        << "frame " << i;
+    flagged += frames[i].has(pipeline::FlagDroppedBefore) ? 1U : 0U;
+  }
+  std::printf("libcamera stall of 1.5 s: %" PRIu64 " frames dropped in the handler, %" PRIu64
+              " lost by sequence, %zu gaps flagged, %" PRIu64 " buffer errors\n",
+              s.dropped_behind, s.frames_lost, flagged, s.buffer_errors);
+  EXPECT_GE(flagged, 1U);
+  EXPECT_GT(s.dropped_behind, 0U);
+  // Every frame the handler dropped is a frame the sequence says is lost (vimc may skip more
+  // on its own on a busy host).
+  EXPECT_GE(s.frames_lost, s.dropped_behind);
+  EXPECT_EQ(s.requeue_errors, 0U);
+  EXPECT_EQ(s.state, DeviceState::Closed);
 }
 
 }  // namespace

@@ -138,5 +138,27 @@ TEST(EdgeMatcher, AFullRingDropsTheOldestEdgeAndCountsIt) {
   EXPECT_EQ(m.counters().matched + m.counters().unmatched_edges, m.counters().edges);
 }
 
+TEST(EdgeMatcher, AMatchHandsBackTheWidthOfItsOwnPulseAcrossALostEdge) {
+  // An exposure plan of three widths; the edge of frame 3 is lost: frame 4 must still get the
+  // width of its own pulse (pulse 4), not the next one in arrival order.
+  EdgeMatcher m(config());
+  const std::int64_t plan[3] = {2 * kMs, 5 * kMs, 10 * kMs};
+  for (std::uint64_t k = 0; k < 9; ++k) {
+    const std::int64_t edge = 500 * kMs + static_cast<std::int64_t>(k) * kPeriod;
+    if (k != 3) {
+      m.addEdge(edge, plan[k % 3]);
+    }
+    std::int64_t width = -1;
+    const std::int64_t t = m.matchFrame(k, edge + kOffset, &width);
+    if (k == 3) {
+      EXPECT_EQ(t, -1);
+      EXPECT_EQ(width, -1) << "an unmatched frame must not get a width";
+    } else {
+      EXPECT_EQ(t, edge) << "frame " << k;
+      EXPECT_EQ(width, plan[k % 3]) << "frame " << k;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace lumaslam::drivers::gpio
