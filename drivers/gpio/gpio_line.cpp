@@ -157,6 +157,9 @@ Result<GpioLine> GpioLine::openEvents(const LineSpec& spec, const char* consumer
 }
 
 Result<void> GpioLine::set(int value) {
+  if (line_ == nullptr) {
+    return deviceError(fmt::format("{}: the line is not open", description_));
+  }
   if (gpiod_line_set_value(line_, value != 0 ? 1 : 0) != 0) {
     const int e = errno;
     return deviceError(fmt::format("{}: setting the line failed: {}", description_, errText(e)));
@@ -165,6 +168,9 @@ Result<void> GpioLine::set(int value) {
 }
 
 Result<int> GpioLine::get() {
+  if (line_ == nullptr) {
+    return deviceError(fmt::format("{}: the line is not open", description_));
+  }
   const int v = gpiod_line_get_value(line_);
   if (v < 0) {
     const int e = errno;
@@ -174,6 +180,9 @@ Result<int> GpioLine::get() {
 }
 
 Result<int> GpioLine::waitEvents(std::int64_t timeout_ns, std::span<EdgeEvent> out) {
+  if (line_ == nullptr) {
+    return deviceError(fmt::format("{}: the line is not open", description_));
+  }
   timespec ts{};
   ts.tv_sec = static_cast<time_t>(timeout_ns / 1'000'000'000);
   ts.tv_nsec = static_cast<long>(timeout_ns % 1'000'000'000);  // NOLINT(google-runtime-int)

@@ -19,6 +19,9 @@ namespace {
 
 constexpr std::int64_t kSliceNs = 100'000'000;  // longest sleep: stop() stays prompt
 constexpr std::uint64_t kWarmupEvents = 10;     // allocation count starts after these
+constexpr int kErrorsBeforeReopen = 3;
+constexpr std::int64_t kReopenBackoffNs = 100'000'000;
+constexpr std::int64_t kReopenBackoffMaxNs = 2'000'000'000;
 
 // Sleeps until CLOCK_MONOTONIC reaches t_ns, in slices so that `stop` is seen within 100 ms.
 // Returns false when stopped.
@@ -180,7 +183,37 @@ void TriggeredSource::lineError(const Error& e) {
   if (!in_error_episode_) {
     spdlog::warn("{} (counted; logged once until the line works again)", e.message);
     in_error_episode_ = true;
+    consecutive_errors_ = 0;
+    reopen_backoff_ns_ = kReopenBackoffNs;
+    next_reopen_ns_ = 0;
   }
+  ++consecutive_errors_;
+}
+
+// GPIO thread, after line errors: close and request the line again (a fault path: it allocates).
+// Returns true when the line is back.
+bool TriggeredSource::maybeReopen() {
+  const std::int64_t now = pipeline::monotonicNs();
+  if (consecutive_errors_ < kErrorsBeforeReopen || now < next_reopen_ns_) {
+    return false;
+  }
+  line_.close();
+  reopen_attempts_.fetch_add(1, std::memory_order_relaxed);
+  auto l = config_.mode == TriggerMode::Trigger
+               ? GpioLine::openOutput(config_.line, config_.consumer.c_str(), 0)
+               : GpioLine::openEvents(config_.line, config_.consumer.c_str(), config_.edge);
+  if (!l) {
+    spdlog::debug("{}: reopening the GPIO line failed: {}", inner_.name(), l.error().message);
+    next_reopen_ns_ = now + reopen_backoff_ns_;
+    reopen_backoff_ns_ = std::min(reopen_backoff_ns_ * 2, kReopenBackoffMaxNs);
+    return false;
+  }
+  line_ = std::move(*l);
+  reopens_.fetch_add(1, std::memory_order_relaxed);
+  in_error_episode_ = false;
+  consecutive_errors_ = 0;
+  spdlog::info("{}: the GPIO line is back: {}", inner_.name(), line_.description());
+  return true;
 }
 
 void TriggeredSource::triggerLoop() {
@@ -211,6 +244,9 @@ void TriggeredSource::triggerLoop() {
     rec.seq.store(static_cast<std::int64_t>(k), std::memory_order_release);
     if (auto r = line_.set(1); !r) {
       lineError(r.error());
+      if (maybeReopen()) {
+        n = 0;  // the allocation count restarts after the reopen's warm-up
+      }
       t_next += period;
       continue;
     }
@@ -223,6 +259,7 @@ void TriggeredSource::triggerLoop() {
       lineError(r.error());
     } else {
       in_error_episode_ = false;
+      consecutive_errors_ = 0;
     }
     pulses_.fetch_add(1, std::memory_order_relaxed);
     if (++n == kWarmupEvents) {
@@ -244,10 +281,15 @@ void TriggeredSource::strobeLoop() {
     auto r = line_.waitEvents(kSliceNs, events);
     if (!r) {
       lineError(r.error());
-      sleepUntil(pipeline::monotonicNs() + kSliceNs, stop_);
+      if (maybeReopen()) {
+        n = 0;
+      } else {
+        sleepUntil(pipeline::monotonicNs() + kSliceNs, stop_);
+      }
       continue;
     }
     in_error_episode_ = false;
+    consecutive_errors_ = 0;
     for (int i = 0; i < *r; ++i) {
       ring_.push(events[static_cast<std::size_t>(i)].t_ns);
       edges_read_.fetch_add(1, std::memory_order_relaxed);
@@ -270,6 +312,8 @@ TriggerStats TriggeredSource::stats() const {
   s.late_pulses = late_pulses_.load();
   s.edges_read = edges_read_.load();
   s.line_errors = line_errors_.load();
+  s.reopen_attempts = reopen_attempts_.load();
+  s.reopens = reopens_.load();
   s.ring_drops = ring_.droppedCount() + records_lost_;
   s.exposure_from_pulse = exposure_from_pulse_;
   s.gpio_thread_allocations = thread_allocations_.load();

@@ -15,10 +15,15 @@
 // and writes the match into FrameMeta::t_trigger_ns (+ FlagTriggerPresent). Unmatched frames
 // and edges, slips and ring overflow are counted (stats(), stats.json source.trigger).
 //
+// Line faults: after 3 failures in a row (a chip that went away: ENODEV) the GPIO thread closes
+// the line and requests it again by its spec, with backoff from 100 ms doubling to 2 s; the
+// cadence of trigger mode goes on meanwhile (pulses are skipped, counted as line errors).
+//
 // Real time: the GPIO thread allocates nothing after start (its own allocation count after the
-// first pulses is in the stats, and the HIL test asserts it is 0); next() adds no allocation to
-// the wrapped source's. The GPIO thread is the thread table's "trigger" entry (config.thread): it
-// keeps the pulse cadence only when it outranks the SLAM threads (default FIFO 47).
+// first pulses since the last (re)open is in the stats, and the HIL test asserts it is 0); next()
+// adds no allocation to the wrapped source's. The GPIO thread is the thread table's "trigger" entry
+// (config.thread): it keeps the pulse cadence only when it outranks the SLAM threads (default FIFO
+// 47).
 //
 // Thread-safety: like every FrameSource (start() on the owner's thread, next()/stop() on the
 // source thread); setPulseWidthNs() from any thread; stats() after stop().
@@ -57,12 +62,14 @@ struct TriggerConfig {
 
 struct TriggerStats {
   TriggerMode mode = TriggerMode::Strobe;
-  std::string line;               // GpioLine::description()
-  std::uint64_t pulses = 0;       // trigger: pulses driven
-  std::uint64_t late_pulses = 0;  // trigger: woke more than half a period late (period skipped)
-  std::uint64_t edges_read = 0;   // strobe: edges read from the line
-  std::uint64_t line_errors = 0;  // set/wait/read failures (logged once per episode)
-  std::uint64_t ring_drops = 0;   // times the source thread fell behind by a whole ring
+  std::string line;                   // GpioLine::description()
+  std::uint64_t pulses = 0;           // trigger: pulses driven
+  std::uint64_t late_pulses = 0;      // trigger: woke more than half a period late (period skipped)
+  std::uint64_t edges_read = 0;       // strobe: edges read from the line
+  std::uint64_t line_errors = 0;      // set/wait/read failures (logged once per episode)
+  std::uint64_t reopen_attempts = 0;  // the line closed and requested again after errors
+  std::uint64_t reopens = 0;          // ... successfully (the chip came back)
+  std::uint64_t ring_drops = 0;       // times the source thread fell behind by a whole ring
   std::uint64_t exposure_from_pulse = 0;      // frames whose exposure_us is their pulse's width
   std::int64_t gpio_thread_allocations = -1;  // after its first 10 pulses/edges; -1 not counted
   MatchCounters match;
@@ -101,6 +108,7 @@ class TriggeredSource final : public pipeline::FrameSource {
   void strobeLoop();
   void drain();
   void lineError(const Error& e);
+  bool maybeReopen();
 
   pipeline::FrameSource& inner_;
   TriggerConfig config_;
@@ -128,7 +136,12 @@ class TriggeredSource final : public pipeline::FrameSource {
   std::atomic<std::uint64_t> edges_read_{0};
   std::atomic<std::uint64_t> line_errors_{0};
   std::atomic<std::int64_t> thread_allocations_{-1};
-  bool in_error_episode_ = false;  // GPIO thread only
+  std::atomic<std::uint64_t> reopen_attempts_{0};
+  std::atomic<std::uint64_t> reopens_{0};
+  bool in_error_episode_ = false;  // GPIO thread only, as the three below
+  int consecutive_errors_ = 0;
+  std::int64_t next_reopen_ns_ = 0;
+  std::int64_t reopen_backoff_ns_ = 0;
   bool started_ = false;
 };
 

@@ -481,5 +481,69 @@ TEST(GpioHil, StrobeModeMatchesEdgesToFramesAndCountsMissingAndSpuriousOnes) {
   }
 }
 
+// The chip goes away under a running trigger (gpio-sim's `live` set to 0 by the guest, set back
+// to 1 after 1.5 s: the same label and line names, a new chip device): the trigger thread counts
+// the failures, requests the line again by name once it is back, and pulses on.
+TEST(GpioHil, TriggerModeReopensTheLineWhenItsChipGoesAwayAndComesBack) {
+  REQUIRE_GPIO_SIM();
+  const char* req =
+      std::getenv("LUMASLAM_HIL_GPIO_UNPLUG_REQUEST");  // NOLINT(concurrency-mt-unsafe)
+  if (req == nullptr) {
+    GTEST_SKIP() << "LUMASLAM_HIL_GPIO_UNPLUG_REQUEST is not set (tests/hil/guest.sh)";
+  }
+  ClockCamera camera(monotonicNs(), 50 * kMs, 1'000'000);
+  TriggerConfig cfg;
+  cfg.mode = TriggerMode::Trigger;
+  cfg.line = byName(kTriggerLine);
+  cfg.rate_hz = 20.0;
+  cfg.pulse_ns = 5 * kMs;
+  cfg.thread.policy = pipeline::SchedPolicy::Fifo;
+  cfg.thread.priority = 47;
+  auto src = TriggeredSource::open(camera, cfg);
+  ASSERT_TRUE(src) << src.error().message;
+  ASSERT_TRUE((*src)->start());
+  FrameSlot slot;
+  const auto run_for = [&](std::int64_t ns) {
+    const std::int64_t end = monotonicNs() + ns;
+    while (monotonicNs() < end) {
+      ASSERT_TRUE((*src)->next(slot));
+    }
+  };
+  run_for(1000 * kMs);
+  const std::uint64_t before = (*src)->stats().pulses;
+  EXPECT_GE(before, 15U);
+  {
+    std::FILE* f = std::fopen(req, "w");
+    ASSERT_NE(f, nullptr);
+    std::fclose(f);
+  }
+  const std::int64_t deadline = monotonicNs() + 10'000 * kMs;
+  for (;;) {
+    run_for(100 * kMs);
+    std::FILE* f = std::fopen(req, "r");
+    if (f == nullptr) {
+      break;  // the guest removed the chip, waited and made it live again
+    }
+    std::fclose(f);
+    ASSERT_LT(monotonicNs(), deadline) << "the guest did not unplug/replug gpio-sim";
+  }
+  const std::uint64_t during = (*src)->stats().pulses;
+  run_for(2000 * kMs);
+  (*src)->stop();
+  const TriggerStats s = (*src)->stats();
+  std::printf(
+      "trigger across a chip unplug: %llu pulses before, %llu after the replug, %llu line "
+      "errors, %llu reopen attempts, %llu reopens\n",
+      static_cast<unsigned long long>(before), static_cast<unsigned long long>(s.pulses - during),
+      static_cast<unsigned long long>(s.line_errors),
+      static_cast<unsigned long long>(s.reopen_attempts),
+      static_cast<unsigned long long>(s.reopens));
+  EXPECT_GT(s.line_errors, 0U) << "the unplug went unnoticed";
+  EXPECT_GE(s.reopen_attempts, s.reopens);
+  EXPECT_GE(s.reopens, 1U);
+  // 2 s at 20 Hz after the replug; the reopen backoff may cost up to ~1 s of it.
+  EXPECT_GE(s.pulses - during, 15U) << "no pulses after the chip came back";
+}
+
 }  // namespace
 }  // namespace lumaslam::drivers::gpio

@@ -74,9 +74,25 @@ setup_gpio_sim() {
   [ -d "$GPIO_SYSFS" ] && step "gpio-sim: $(cat $C/bank0/chip_name) '$GPIO_LABEL' at $GPIO_SYSFS"
 }
 if setup_gpio_sim; then
+  # The line-reopen test asks for the chip to go away and come back by creating $GREQ: this
+  # loop sets gpio-sim's live to 0, waits 1.5 s, sets it to 1 and removes the file.
+  GREQ=/tmp/hil-gpio-unplug
+  rm -f "$R$GREQ" /tmp/hil-gpio-done
+  (
+    while [ ! -e "$R$GREQ" ]; do sleep 0.1; [ -e /tmp/hil-gpio-done ] && exit 0; done
+    echo 0 >$C/live && step "gpio-sim chip removed" || step "gpio-sim live=0 failed"
+    sleep 1.5
+    echo 1 >$C/live && step "gpio-sim chip back: $(cat $C/bank0/chip_name)" || step "gpio-sim live=1 failed"
+    rm -f "$R$GREQ"
+  ) &
+  gwatcher=$!
   inroot env LUMASLAM_HIL_GPIO_SYSFS="$GPIO_SYSFS" LUMASLAM_HIL_GPIO_LABEL=$GPIO_LABEL \
+    LUMASLAM_HIL_GPIO_UNPLUG_REQUEST=$GREQ \
     "$BUILD/tests/hil/hil_gpio_test" --gtest_output="xml:$OUT/hil_gpio_test.xml"
   check hil_gpio_test $?
+  touch /tmp/hil-gpio-done
+  wait $gwatcher 2>/dev/null
+  GPIO_SYSFS=/sys/devices/platform/$(cat $C/dev_name)/$(cat $C/bank0/chip_name)
 elif [ -f $X/gpio-sim.ko ]; then
   check "gpio-sim set-up" 1
 fi
