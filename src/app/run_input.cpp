@@ -28,55 +28,43 @@ pipeline::FrameSource& RunInput::source() const {
 }
 
 json RunInput::describe(const std::string& spec_text) const {
+  const char* format = v4l2                                                ? "v4l2"
+                       : libcamera                                         ? "libcamera"
+                       : dataset->format() == io::DatasetFormat::TumMonoVo ? "tum_monovo"
+                                                                           : "euroc";
+  json j = {
+      {"spec", spec_text}, {"format", format},
+      {"path", path},      {"width", width},
+      {"height", height},  {"frames_available", live ? json(nullptr) : json(frames_available)}};
   if (v4l2) {
     const drivers::v4l2::V4l2Negotiated& n = v4l2->negotiated();
-    return {{"spec", spec_text},
-            {"format", "v4l2"},
-            {"path", path},
-            {"width", width},
-            {"height", height},
-            {"frames_available", nullptr},
-            {"v4l2",
-             {{"driver", n.driver},
-              {"card", n.card},
-              {"bus", n.bus},
-              {"pixel_format", drivers::v4l2::toString(n.format)},
-              {"bytes_per_line", n.bytes_per_line},
-              {"fps", n.fps > 0.0 ? json(n.fps) : json(nullptr)},
-              {"buffers", n.buffers},
-              {"exposure_control",
-               n.exposure_control.empty() ? json(nullptr) : json(n.exposure_control)},
-              {"gain_control", n.gain_control.empty() ? json(nullptr) : json(n.gain_control)},
-              {"controls", v4l2->mediaDevice().empty() ? "read" : "request"},
-              {"media_device",
-               v4l2->mediaDevice().empty() ? json(nullptr) : json(v4l2->mediaDevice())}}},
-            {"trigger", describeTrigger()}};
-  }
-  if (libcamera) {
+    j["v4l2"] = {
+        {"driver", n.driver},
+        {"card", n.card},
+        {"bus", n.bus},
+        {"pixel_format", drivers::v4l2::toString(n.format)},
+        {"bytes_per_line", n.bytes_per_line},
+        {"fps", n.fps > 0.0 ? json(n.fps) : json(nullptr)},
+        {"buffers", n.buffers},
+        {"exposure_control", n.exposure_control.empty() ? json(nullptr) : json(n.exposure_control)},
+        {"gain_control", n.gain_control.empty() ? json(nullptr) : json(n.gain_control)},
+        {"controls", v4l2->mediaDevice().empty() ? "read" : "request"},
+        {"media_device", v4l2->mediaDevice().empty() ? json(nullptr) : json(v4l2->mediaDevice())}};
+  } else if (libcamera) {
     const drivers::libcam::LibcameraNegotiated& n = libcamera->negotiated();
-    return {{"spec", spec_text},
-            {"format", "libcamera"},
-            {"path", path},
-            {"width", width},
-            {"height", height},
-            {"frames_available", nullptr},
-            {"libcamera",
-             {{"id", n.id},
-              {"model", n.model.empty() ? json(nullptr) : json(n.model)},
-              {"pixel_format", n.pixel_format},
-              {"stride", n.stride},
-              {"buffers", n.buffers},
-              {"exposure_control", n.exposure_control},
-              {"gain_control", n.gain_control},
-              {"version", n.libcamera_version}}},
-            {"trigger", describeTrigger()}};
+    j["libcamera"] = {{"id", n.id},
+                      {"model", n.model.empty() ? json(nullptr) : json(n.model)},
+                      {"pixel_format", n.pixel_format},
+                      {"stride", n.stride},
+                      {"buffers", n.buffers},
+                      {"exposure_control", n.exposure_control},
+                      {"gain_control", n.gain_control},
+                      {"version", n.libcamera_version}};
   }
-  return {{"spec", spec_text},
-          {"format", dataset->format() == io::DatasetFormat::TumMonoVo ? "tum_monovo" : "euroc"},
-          {"path", path},
-          {"width", width},
-          {"height", height},
-          {"frames_available", frames_available}};
+  if (live) {
+    j["trigger"] = describeTrigger();
+  }
+  return j;
 }
 
 json RunInput::describeTrigger() const {
