@@ -239,6 +239,8 @@ struct LibcameraSource::Impl {
 
   Result<void> openCamera(bool first);
   Result<void> startCamera();
+  // Fences the handler off and stops the camera; closeCamera() also releases everything.
+  void stopCamera();
   void closeCamera();
 };
 
@@ -433,7 +435,7 @@ Result<void> LibcameraSource::Impl::startCamera() {
 }
 
 // Safe in any state. After it, libcamera's thread touches none of the session's objects.
-void LibcameraSource::Impl::closeCamera() {
+void LibcameraSource::Impl::stopCamera() {
   accepting.store(false);
   while (in_handler.load() != 0) {
     std::this_thread::yield();
@@ -442,6 +444,10 @@ void LibcameraSource::Impl::closeCamera() {
     camera->stop();  // cancels the queued requests (-ENODEV and nothing when disconnected)
   }
   started = false;
+}
+
+void LibcameraSource::Impl::closeCamera() {
+  stopCamera();
   if (camera) {
     camera->requestCompleted.disconnect(this);
     camera->disconnected.disconnect(this);
@@ -522,14 +528,7 @@ Result<void> LibcameraSource::start() {
 
 void LibcameraSource::stop() {
   Impl& d = *impl_;
-  d.accepting.store(false);
-  while (d.in_handler.load() != 0) {
-    std::this_thread::yield();
-  }
-  if (d.started && d.camera) {
-    d.camera->stop();  // completes the queued requests as cancelled
-  }
-  d.started = false;
+  d.stopCamera();
   if (d.state.load(std::memory_order_relaxed) != DeviceState::Failed) {
     d.state.store(DeviceState::Closed, std::memory_order_relaxed);
   }
