@@ -8,14 +8,12 @@
 #include <cstdint>
 #include <thread>
 
+#include "core/clock.h"
+
 namespace lumaslam::pipeline {
 
-// CLOCK_MONOTONIC (std::chrono::steady_clock on Linux), ns. Never allocates, never blocks.
-inline std::int64_t monotonicNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
+// CLOCK_MONOTONIC, ns (core/clock.h). Never allocates, never blocks.
+using lumaslam::monotonicNs;
 
 class Clock {
  public:

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <unistd.h>
 
 #include <fmt/format.h>
@@ -29,8 +30,6 @@
 namespace lumaslam::sim {
 namespace fs = std::filesystem;
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 using Mode = ExposureConfig::Mode;
 
@@ -159,7 +158,7 @@ Result<std::unique_ptr<Simulator>> Simulator::create(const SimConfig& config) {
   Rng rng(config.seed, 0xCA11);
 
   // Camera: ideal pinhole, square pixels, principal point at the image centre.
-  const double f = 0.5 * config.width / std::tan(0.5 * config.hfov_deg * kPi / 180.0);
+  const double f = 0.5 * config.width / std::tan(0.5 * config.hfov_deg * std::numbers::pi / 180.0);
   s->k_ = Intrinsics{
       f, f, 0.5 * (config.width - 1), 0.5 * (config.height - 1), config.width, config.height};
 

@@ -11,7 +11,6 @@ namespace lumaslam::direct {
 
 namespace {
 constexpr std::size_t kMaxHypotheses = 64;
-constexpr float kMargin = 2.0F;  // bilinear lookup margin (target level pixels)
 constexpr int kCutoffDoublings = 3;
 constexpr double kOutlierFractionToWiden = 0.6;
 }  // namespace
@@ -125,7 +124,7 @@ DirectTracker::Evaluation DirectTracker::evaluate(int level, const GradientPyram
       const auto& o = kPattern[static_cast<std::size_t>(j)];
       in_view = evaluatePixel(
           lv.k, R, t, p.u + static_cast<float>(o[0]), p.v + static_cast<float>(o[1]), p.idepth,
-          p.host[static_cast<std::size_t>(j)], exp_a, b, img, kMargin, pr, jacobians);
+          p.host[static_cast<std::size_t>(j)], exp_a, b, img, kLookupMargin, pr, jacobians);
       if (!in_view) {
         break;
       }
@@ -278,7 +277,7 @@ AffineBrightness DirectTracker::estimateAffine(const GradientPyramid& target, co
   for (std::size_t i = 0; i < lv.count; ++i) {
     const LevelPoint& p = lv.points[i];
     if (evaluatePixel(lv.k, R, t, p.u, p.v, p.idepth, p.host[kPatternCentre], 1.0F, 0.0F, img,
-                      kMargin, pr, false)) {
+                      kLookupMargin, pr, false)) {
       const double h = p.host[kPatternCentre];
       sum_h += h;
       sum_t += static_cast<double>(pr.r) + h;  // r = I_t - I_h with a = b = 0

@@ -1,23 +1,17 @@
 #include "slam/direct/frame_tracker.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 
 #include <spdlog/spdlog.h>
 
+#include "core/clock.h"
 #include "photometric/correction.h"
 
 namespace lumaslam::direct {
 
 namespace {
 constexpr std::size_t kMaxGuesses = 16;
-
-std::int64_t nowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 const WindowPose* findPose(std::span<const WindowPose> window, std::int32_t record) {
   for (const WindowPose& p : window) {
@@ -237,7 +231,7 @@ FrameTrack FrameTracker::track(std::int64_t frame, const GradientPyramid& frame_
     prior.weight_a = config_.affine_prior_a;
     prior.weight_b = config_.affine_prior_b;
   }
-  const std::int64_t t0 = nowNs();
+  const std::int64_t t0 = monotonicNs();
   // The constant-velocity guess alone first (DSO's order); the others only when it ends lost or
   // fits clearly worse than the last frame did.
   TrackResult tr = tracker_.track(frame_gp, {guesses_.data(), 1}, affine_guess, prior);
@@ -247,7 +241,7 @@ FrameTrack FrameTracker::track(std::int64_t frame, const GradientPyramid& frame_
       tr = all;
     }
   }
-  counters_.track_ns += nowNs() - t0;
+  counters_.track_ns += monotonicNs() - t0;
   out.track = tr;
   spdlog::debug(
       "odometry: frame {} {} rmse {:.2f} inliers {:.3f} points {} hyp {} it {} a {:.3f} b {:.2f}",

@@ -10,11 +10,6 @@ namespace {
 constexpr int kMaxSteps = 1024;
 constexpr double kBorder = static_cast<double>(kPatternRadius) + 2.0;
 
-float huberEnergy(float r, float k) {
-  const float a = std::abs(r);
-  return a <= k ? r * r : 2.0F * k * a - k * k;
-}
-
 }  // namespace
 
 bool ImmaturePoint::init(const GradientPyramid& host, float u, float v, float gradient_weight_c) {

@@ -1,13 +1,13 @@
 #include "slam/direct/odometry.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <utility>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "core/clock.h"
 #include "photometric/correction.h"
 
 namespace lumaslam::direct {
@@ -16,11 +16,6 @@ namespace {
 // Keyframes in the window before the frames that waited for parallax are tracked.
 constexpr int kInitFlushKeyframes = 4;
 
-std::int64_t nowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 }  // namespace
 
 const char* toString(OdometryState s) {
@@ -614,7 +609,7 @@ FrameResult Odometry::mapTracked(std::int64_t frame, std::int64_t t_ns, const Py
     }
     return res;
   }
-  const std::int64_t t1 = nowNs();
+  const std::int64_t t1 = monotonicNs();
   lost_in_row_ = 0;
   state_ = OdometryState::Tracking;
   // The reference keyframe's latest estimate (it may have moved, or left the window, since the
@@ -636,7 +631,7 @@ FrameResult Odometry::mapTracked(std::int64_t frame, std::int64_t t_ns, const Py
   // reference while this thread made the newest want one too, but relative to the wrong one.
   if (ft.wants_keyframe && window_.keyframe(window_.newest()).id == ref_rec) {
     makeKeyframe(frame, t_ns, T_fw, f_abs, pyramid);
-    timing_.keyframe_ns += nowNs() - t1;
+    timing_.keyframe_ns += monotonicNs() - t1;
     res.keyframe = true;
     recordFrame(frame, t_ns, immature_[static_cast<std::size_t>(ref_slot_)].record, SE3d());
     res.T_cw = window_.keyframe(ref_slot_).T_cw;
@@ -664,7 +659,7 @@ FrameResult Odometry::mapTracked(std::int64_t frame, std::int64_t t_ns, const Py
         }
       }
     }
-    timing_.trace_ns += nowNs() - t1;
+    timing_.trace_ns += monotonicNs() - t1;
   }
   recordFrame(frame, t_ns, ref_rec, tr.T_target_ref);
   return res;
@@ -783,14 +778,14 @@ void Odometry::activatePoints(int new_slot) {
 
 void Odometry::makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw,
                             const AffineBrightness& affine, const PyramidF32& pyramid) {
-  const std::int64_t k0 = nowNs();
+  const std::int64_t k0 = monotonicNs();
   if (init_pending_.slot0 >= 0 && (window_.keyframes() >= kInitFlushKeyframes || window_.full())) {
     trackBufferedInitFrames();
   }
   if (window_.full()) {
     marginalizeOne();
   }
-  const std::int64_t k1 = nowNs();
+  const std::int64_t k1 = monotonicNs();
   timing_.marginalize_ns += k1 - k0;
   const int rec = addKeyframeRecord(frame, t_ns, T_cw);
   const int slot = window_.addKeyframe(rec < 0 ? -1 : rec, T_cw, affine);
@@ -800,11 +795,11 @@ void Odometry::makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T
   ++counters_.keyframes;
   updateWindowPrior();
   activatePoints(slot);
-  const std::int64_t k2 = nowNs();
+  const std::int64_t k2 = monotonicNs();
   timing_.activate_ns += k2 - k1;
   ++counters_.optimizations;
   const OptimizeStats os = window_.optimize(config_.optimize_iterations);
-  timing_.optimize_ns += nowNs() - k2;
+  timing_.optimize_ns += monotonicNs() - k2;
   counters_.last_rmse = os.rmseAfter();
   spdlog::debug(
       "odometry: keyframe {} (frame {}): window {} kf, {} points ({} activated), energy {:.0f} -> "

@@ -26,6 +26,15 @@
 
 namespace lumaslam::direct {
 
+// Bilinear lookups of the target image stay this many pixels inside its border (level pixels).
+inline constexpr float kLookupMargin = 2.0F;
+
+// Huber energy of a residual r with threshold k: r^2 inside the threshold, 2 k |r| - k^2 outside.
+inline float huberEnergy(float r, float k) {
+  const float a = std::abs(r);
+  return a <= k ? r * r : 2.0F * k * a - k * k;
+}
+
 // Affine brightness chains (I_t = e^a I_h + b): a frame's absolute parameters from its reference
 // keyframe's absolute ones and its own relative to that keyframe ...
 inline AffineBrightness composeAffine(const AffineBrightness& ref_abs,

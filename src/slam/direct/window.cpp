@@ -10,7 +10,6 @@
 namespace lumaslam::direct {
 
 namespace {
-constexpr float kMargin = 2.0F;
 
 // First row of a keyframe slot's parameters in the window system.
 Eigen::Index offset(int slot) {
@@ -18,10 +17,6 @@ Eigen::Index offset(int slot) {
 }
 constexpr double kLambdaMin = 1e-5;
 constexpr double kHppFloor = 1e-8;
-
-double huberEnergy(float ar, float k) {
-  return ar <= k ? static_cast<double>(ar * ar) : static_cast<double>(2.0F * k * ar - k * k);
-}
 }  // namespace
 
 double OptimizeStats::rmseAfter() const {
@@ -259,8 +254,8 @@ Window::Linearization Window::linearize(bool build, bool drop, bool only_host, i
       float s_gxr = 0.0F, s_gyr = 0.0F, s_ar = 0.0F, s_r = 0.0F;
       const float fx = static_cast<float>(camera_.fx);
       const float fy = static_cast<float>(camera_.fy);
-      const float w_img = static_cast<float>(img.width()) - 1.0F - kMargin;
-      const float h_img = static_cast<float>(img.height()) - 1.0F - kMargin;
+      const float w_img = static_cast<float>(img.width()) - 1.0F - kLookupMargin;
+      const float h_img = static_cast<float>(img.height()) - 1.0F - kLookupMargin;
       for (int j = 0; j < kPatternSize && in_view; ++j) {
         const auto& o = kPattern[static_cast<std::size_t>(j)];
         const Eigen::Vector3f pj =
@@ -273,7 +268,7 @@ Window::Linearization Window::linearize(bool build, bool drop, bool only_host, i
         }
         const float u = pj.x() / pj.z();
         const float v = pj.y() / pj.z();
-        if (!(u >= kMargin && v >= kMargin && u < w_img && v < h_img)) {
+        if (!(u >= kLookupMargin && v >= kLookupMargin && u < w_img && v < h_img)) {
           in_view = false;
           break;
         }
@@ -282,7 +277,7 @@ Window::Linearization Window::linearize(bool build, bool drop, bool only_host, i
         const float r = s.i - (pair.exp_a * hi + pair.b);
         const float ar = std::abs(r);
         const float gw = p.weight[static_cast<std::size_t>(j)];
-        e += static_cast<double>(gw) * huberEnergy(ar, huber);
+        e += static_cast<double>(gw) * static_cast<double>(huberEnergy(ar, huber));
         if (build) {
           const float w = gw * (ar <= huber ? 1.0F : huber / ar);
           const float gx = s.dx * fx;  // d I / d(normalised x) scale folded in below
