@@ -7,6 +7,12 @@ add_library(lumaslam_options INTERFACE)
 target_compile_options(lumaslam_options INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wcast-align -Woverloaded-virtual
   -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough)
+# Unity builds (the CI-only sanitizer and cross trees, CMakePresets.json) include each .cpp into a
+# generated .cxx; GCC then sees a type from a .cpp's anonymous namespace as coming from a header and
+# warns that a class using it has internal linkage. That is the point of those types, so not here.
+if(CMAKE_UNITY_BUILD)
+  target_compile_options(lumaslam_options INTERFACE -Wno-subobject-linkage)
+endif()
 if(LUMASLAM_WERROR)
   target_compile_options(lumaslam_options INTERFACE -Werror)
 endif()

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """clang-tidy with a result cache: runs clang-tidy only on files whose analysed input changed.
 
-Usage: tidy_cache.py BUILD_DIR SRC_ROOT FILE...   (exit 0 clean, 1 findings, 2 usage)
+Usage: tidy_cache.py [--keys KEYS_FILE] BUILD_DIR SRC_ROOT FILE...   (exit 0 clean, 1 findings, 2 usage)
 
 Why: clang-tidy over the whole tree costs 10-15 minutes of a 40-minute CI budget on a shared
 2-core machine, yet most commits touch a handful of files. A file's clang-tidy result depends
@@ -12,6 +12,12 @@ the source root replaced by a placeholder so clones in other folders share the c
 results are cached; a file with findings is re-analysed every time until it is clean.
 
 Cache: $LUMASLAM_TIDY_CACHE or ~/.cache/lumaslam/clang-tidy (one empty file per clean key).
+
+--keys KEYS_FILE: a committed list of clean keys (.ci/tidy-clean.keys, one per line), read as
+more cache entries and rewritten (temp + rename) with exactly the given files' keys when every
+one of them is clean. A fresh clone on a fresh machine then re-analyses only what differs from
+the last clean run that was committed: a file whose text, included headers (the system's too),
+flags, clang-tidy version or .clang-tidy changed has a new key and is analysed again.
 """
 
 import concurrent.futures
@@ -74,11 +80,19 @@ def run_tidy(build, path):
 
 
 def main():
-    if len(sys.argv) < 4:
+    argv = sys.argv[1:]
+    keys_file = None
+    if len(argv) >= 2 and argv[0] == "--keys":
+        keys_file, argv = argv[1], argv[2:]
+    if len(argv) < 3:
         print(__doc__, file=sys.stderr)
         return 2
-    build, src_root = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
-    files = [os.path.abspath(f) for f in sys.argv[3:]]
+    build, src_root = os.path.abspath(argv[0]), os.path.abspath(argv[1])
+    files = [os.path.abspath(f) for f in argv[2:]]
+    committed = set()
+    if keys_file and os.path.exists(keys_file):
+        with open(keys_file, encoding="utf-8") as f:
+            committed = {line.strip() for line in f if line.strip()}
     cache = os.environ.get("LUMASLAM_TIDY_CACHE",
                            os.path.join(os.path.expanduser("~"), ".cache/lumaslam/clang-tidy"))
     os.makedirs(cache, exist_ok=True)
@@ -96,7 +110,7 @@ def main():
     with concurrent.futures.ThreadPoolExecutor(jobs) as pool:
         keys = dict(zip(files, pool.map(lambda f: key_of(db[f], src_root, digest), files)))
         todo = [f for f in files if keys[f] is None or
-                not os.path.exists(os.path.join(cache, keys[f]))]
+                (keys[f] not in committed and not os.path.exists(os.path.join(cache, keys[f])))]
         print("clang-tidy: %d of %d files changed since their last clean analysis"
               % (len(todo), len(files)))
         failed = 0
@@ -110,6 +124,16 @@ def main():
     if failed:
         print("clang-tidy: findings in %d files" % failed, file=sys.stderr)
         return 1
+    if keys_file and all(k is not None for k in keys.values()):
+        text = "".join(k + "\n" for k in sorted(set(keys.values())))
+        old = open(keys_file, encoding="utf-8").read() if os.path.exists(keys_file) else None
+        if text != old:
+            tmp = keys_file + ".tmp"
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(text)
+            os.replace(tmp, keys_file)
+            print("clang-tidy: %s updated (%d clean keys): commit it with the change"
+                  % (os.path.relpath(keys_file, src_root), len(set(keys.values()))))
     return 0
 
 
