@@ -7,7 +7,7 @@ add_library(lumaslam_options INTERFACE)
 target_compile_options(lumaslam_options INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wcast-align -Woverloaded-virtual
   -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough)
-# Unity builds (the CI-only sanitizer and cross trees, CMakePresets.json) include each .cpp into a
+# Unity builds (the sanitizer, cross and .deb trees: CMakePresets.json, deploy_check.sh) include each .cpp into a
 # generated .cxx; GCC then sees a type from a .cpp's anonymous namespace as coming from a header and
 # warns that a class using it has internal linkage. That is the point of those types, so not here.
 if(CMAKE_UNITY_BUILD)
