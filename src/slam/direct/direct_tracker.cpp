@@ -138,11 +138,8 @@ DirectTracker::Evaluation DirectTracker::evaluate(int level, const GradientPyram
       const auto r2 = static_cast<double>(pr.r * pr.r);
       inl_sq += r2;
       const float gw = p.weight[static_cast<std::size_t>(j)];
-      const float hw = ar <= huber ? 1.0F : huber / ar;
-      const float w = hw * gw;
-      // Huber energy: r^2 inside, 2 k |r| - k^2 outside (times the gradient weight).
-      energy += static_cast<double>(gw) *
-                (ar <= huber ? r2 : static_cast<double>(2.0F * huber * ar - huber * huber));
+      const float w = huberWeight(ar, huber) * gw;
+      energy += static_cast<double>(gw) * static_cast<double>(huberEnergy(pr.r, huber));
       if (jacobians) {
         J.head<6>() = pr.d_xi;
         J(6) = pr.d_a;

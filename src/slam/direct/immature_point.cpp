@@ -169,8 +169,7 @@ TraceStatus ImmaturePoint::trace(const GradientPyramid& target, const Pinhole& c
       const Texel v = sampleBilinear(img, px + static_cast<float>(kPattern[j][0]),
                                      py + static_cast<float>(kPattern[j][1]));
       const float r = v.i - pred[j];
-      const float hw = std::abs(r) <= config.huber ? 1.0F : config.huber / std::abs(r);
-      const float w = weight_[j] * hw;
+      const float w = weight_[j] * huberWeight(std::abs(r), config.huber);
       const float dr = v.dx * static_cast<float>(dir.x()) + v.dy * static_cast<float>(dir.y());
       H += w * dr * dr;
       g += w * r * dr;

@@ -35,6 +35,12 @@ inline float huberEnergy(float r, float k) {
   return a <= k ? r * r : 2.0F * k * a - k * k;
 }
 
+// The matching IRLS weight of a residual of magnitude ar = |r|: 1 inside the threshold, k / ar
+// outside.
+inline float huberWeight(float ar, float k) {
+  return ar <= k ? 1.0F : k / ar;
+}
+
 // Affine brightness chains (I_t = e^a I_h + b): a frame's absolute parameters from its reference
 // keyframe's absolute ones and its own relative to that keyframe ...
 inline AffineBrightness composeAffine(const AffineBrightness& ref_abs,

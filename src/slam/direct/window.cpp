@@ -279,7 +279,7 @@ Window::Linearization Window::linearize(bool build, bool drop, bool only_host, i
         const float gw = p.weight[static_cast<std::size_t>(j)];
         e += static_cast<double>(gw) * static_cast<double>(huberEnergy(ar, huber));
         if (build) {
-          const float w = gw * (ar <= huber ? 1.0F : huber / ar);
+          const float w = gw * huberWeight(ar, huber);
           const float gx = s.dx * fx;  // d I / d(normalised x) scale folded in below
           const float gy = s.dy * fy;
           const float da = -pair.exp_a * hi;
