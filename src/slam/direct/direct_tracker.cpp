@@ -31,6 +31,11 @@ Result<void> DirectTracker::configure(const DirectTrackerConfig& config, const P
   PyramidF32 shape;
   shape.allocate(width, height, config.levels);
   num_levels_ = shape.levels();
+  while (num_levels_ > 1 &&
+         shape.level(num_levels_ - 1).width() * shape.level(num_levels_ - 1).height() <
+             config.min_coarsest_pixels) {
+    --num_levels_;
+  }
   for (int l = 0; l < num_levels_; ++l) {
     Level& lv = levels_[static_cast<std::size_t>(l)];
     lv.width = shape.level(l).width();

@@ -38,11 +38,16 @@
 namespace lumaslam::direct {
 
 struct DirectTrackerConfig {
-  int levels = 5;                // pyramid levels used (<= those of the frames)
+  int levels = 5;                // pyramid levels used (<= those of the frames), but ...
   int max_points = 4000;         // reference points at level 0 (store size)
   float huber = 9.0F;            // grey levels
   float outlier_cutoff = 20.0F;  // grey levels
   float gradient_weight_c = 50.0F;
+  // ... levels with fewer pixels than this are left out: the coarsest is then 40x30 at 640x480
+  // (5 levels) and at 320x240 (4). A 20x15 level holds some 70 averaged points, where a step
+  // that pushes a third of them out of view can still look like a gain (docs/DIRECT.md: the
+  // qemu-aarch64 async run-off). DSO stops at about 5000 px.
+  int min_coarsest_pixels = 1200;
   // LM iterations per level, index 0 = finest.
   std::array<int, GradientPyramid::kMaxLevels> iterations = {10, 20, 50, 50, 50, 50, 50, 50};
   // Lost: final RMSE above this (grey levels), or inliers (|r| <= outlier_cutoff) below the

@@ -153,14 +153,14 @@ TEST(SlamStages, AsyncTrackingAheadOfTheMappingTracksEveryFrame) {
       r.frames.size(), static_cast<unsigned long long>(r.counters.keyframes),
       static_cast<unsigned long long>(r.counters.keyframes_declined),
       static_cast<unsigned long long>(r.counters.tracked_by_mapping), 100.0 * r.ate_rel);
-  // Measured on x86-64: 0.67 % synchronously, 0.91 % async on these 120 frames (quarter
-  // resolution, 4 s). Under qemu-aarch64 the same preset renders differently (initialised at
-  // frame 19 instead of 11) and async gives 5.06 % against 0.093 % synchronously: there one
-  // frame's good guess runs off by 10 cm at the coarsest pyramid level (the alignment accepts
-  // steps that push points out of view) and the next frame becomes a keyframe at the wrong
-  // pose; open (docs/DIRECT.md), which is why replays default to sync. Asserted here: it does
-  // not diverge.
-  EXPECT_LT(r.ate_rel, 0.10);
+  // Measured on x86-64: 0.77 % synchronously, 0.74 % async on these 120 frames (320x240, 4 s);
+  // under qemu-aarch64, where the preset renders a little differently, 0.094 / 0.124 %. Before
+  // the tracker left out pyramid levels under 1200 px (here a 20x15 fifth level), qemu's async
+  // run gave 5.06 %: one frame's good guess ran off by 10 cm at that level, where a step that
+  // pushed a third of its ~70 points out of view still looked like a gain, and the next frame
+  // became a keyframe at the wrong pose (docs/DIRECT.md).
+  EXPECT_LT(sync.ate_rel, 0.01);
+  EXPECT_LT(r.ate_rel, 2.0 * sync.ate_rel);
 }
 
 TEST(SlamStages, SyncMappingOnThreadsEqualsOneThread) {

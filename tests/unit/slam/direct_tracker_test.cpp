@@ -46,7 +46,7 @@ TEST_F(DirectTracking, FindsTheTruePoseFrameAfterFrameFromAConstantVelocityGuess
   ASSERT_GT(pts.size(), 1000U);
   tracker.setReference(shared->gradients(0), pts);
   EXPECT_GT(tracker.referencePoints(0), 1000);
-  EXPECT_GT(tracker.referencePoints(4), 50);
+  EXPECT_GT(tracker.referencePoints(tracker.levels() - 1), 50);
   SE3d prev;
   SE3d prev2;
   double path = 0.0;
@@ -147,6 +147,30 @@ TEST_F(DirectTracking, PicksTheHypothesisThatFitsAndSaysLostWhenNoneDoes) {
   const TrackResult elsewhere = tracker.track(other.gradients(0), id, {}, kCalibrated);
   EXPECT_FALSE(elsewhere.ok) << "rmse " << elsewhere.rmse << " inliers "
                              << elsewhere.inlier_fraction;
+}
+
+// The coarsest level used keeps at least min_coarsest_pixels (1200: 40x30), whatever the frame
+// size; a 20x15 level (5 levels at 320x240) let a step push a third of its ~70 points out of
+// view and still look like a gain.
+TEST(DirectTrackerLevels, LeavesOutLevelsSmallerThanTheMinimum) {
+  struct Case {
+    int width, height, used, built;  // built: the pyramid's own levels (short side >= 8 px)
+  };
+  for (const Case c :
+       {Case{640, 480, 5, 5}, Case{320, 240, 4, 5}, Case{160, 120, 3, 4}, Case{64, 48, 1, 3}}) {
+    const Pinhole camera{0.8 * c.width, 0.8 * c.width, 0.5 * c.width, 0.5 * c.height};
+    DirectTracker tracker;
+    ASSERT_TRUE(tracker.configure({}, camera, c.width, c.height));
+    EXPECT_EQ(tracker.levels(), c.used) << c.width << "x" << c.height;
+    DirectTrackerConfig none;
+    none.min_coarsest_pixels = 0;
+    ASSERT_TRUE(tracker.configure(none, camera, c.width, c.height));
+    EXPECT_EQ(tracker.levels(), c.built) << c.width << "x" << c.height;
+  }
+  // A frame smaller than the minimum still gets its level 0.
+  DirectTracker tiny;
+  ASSERT_TRUE(tiny.configure({}, Pinhole{20.0, 20.0, 12.0, 8.0}, 24, 16));
+  EXPECT_EQ(tiny.levels(), 1);
 }
 
 TEST_F(DirectTracking, CoarseLevelsWidenTheConvergenceBasin) {
