@@ -33,6 +33,8 @@ photometric:
   normalize_exposure: true  # divide by the exposure (relative to the first frame's)
   # The inline calibration (mode online, and `lumaslam calibrate`):
   until_validated: estimate # frames before validation: estimate (best so far) or uncorrected
+  republish_change: 0.0   # hold back an estimate that moves corrected images by less than this
+                          # (relative, beyond a common scale) from the last tables; 0: publish all
   response_model: auto    # auto: emor when emor/invemor.txt is found (LUMASLAM_DATA_DIR), else
                           # quadratic (the paper's closed form); emor; quadratic
   emor_coefficients: 5    # EMoR basis functions (1..25)

@@ -46,6 +46,7 @@ pipeline::InlineCalibrationConfig inlineCalibrationConfig(const AppConfig& cfg, 
   c.validation.failure_median = a.failure_median;
   ic.synchronous = synchronous;
   ic.publish_estimates = a.publish_estimates;
+  ic.republish_change = a.republish_change;
   ic.thread = {"calibration", cfg.threads.calibration.cpu, cfg.threads.calibration.policy,
                cfg.threads.calibration.priority,
                static_cast<std::size_t>(cfg.threads.calibration.stack_kib) * 1024};

@@ -287,6 +287,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     bool uncorrected = !c.publish_estimates;
     s.choice<bool>("until_validated", {{"estimate", false}, {"uncorrected", true}}, &uncorrected);
     c.publish_estimates = !uncorrected;
+    s.real("republish_change", 0.0, 1.0, &c.republish_change);
     s.choice<std::string>("response_model",
                           {{"auto", "auto"}, {"emor", "emor"}, {"quadratic", "quadratic"}},
                           &c.response_model);

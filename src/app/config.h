@@ -54,6 +54,7 @@ struct AppConfig {
   struct Calibration {
     bool normalize_exposure = true;  // rectify to I' = g[M] invV / e (relative to frame 0)
     bool publish_estimates = true;   // until validated: best estimate (true) or uncorrected
+    double republish_change = 0.0;   // an estimate closer than this to the last tables waits
     std::string response_model =
         "auto";  // auto (emor when invemor.txt is found) | emor | quadratic
     int emor_coefficients = 5;

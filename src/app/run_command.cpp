@@ -676,7 +676,8 @@ int runCommand(const RunOptions& options) {
                  {"processed", snap.frames_processed},
                  {"dropped_oldest", snap.dropped_oldest},
                  {"skipped_busy", snap.skipped_no_record},
-                 {"tables_published", snap.tables_published}};
+                 {"tables_published", snap.tables_published},
+                 {"estimates_held", snap.estimates_held}};
     c["thread"] = {{"fell_back", calibration.threadOutcome().fell_back},
                    {"reason", calibration.threadOutcome().reason}};
     j["calibration"] = c;

@@ -66,6 +66,12 @@ Result<std::size_t> bakeTables(const std::array<float, 256>& g, const ImageView<
                                CorrectionTables& out);
 // dst = src without allocating: dst's map reserved at src's size (when src has a vignette).
 void copyTables(const CorrectionTables& src, CorrectionTables& dst);
+// How far corrected images move when calibration (g_a, v_a) is replaced by (g_b, v_b), beyond a
+// common brightness scale (which the affine brightness absorbs): the RMS of log(g_b / g_a) over
+// the levels 8..247 about its mean, and of log(v_a / v_b) over the image area about its mean,
+// added in quadrature. g in any units (strictly positive there); a relative change, 0.01 ~ 1 %.
+double correctionChange(const std::array<float, 256>& g_a, const VignetteModel& v_a,
+                        const std::array<float, 256>& g_b, const VignetteModel& v_b);
 // The map entry for 1 / V (clamped to the 16-bit range).
 std::uint16_t inverseVignetteEntry(double v);
 

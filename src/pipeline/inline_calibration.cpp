@@ -6,6 +6,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include "photometric/correction.h"
+
 namespace lumaslam::pipeline {
 
 InlineCalibration::~InlineCalibration() {
@@ -31,6 +33,10 @@ Result<void> InlineCalibration::configure(const InlineCalibrationConfig& config,
   filled_ = std::make_unique<SpscRing>(config_.records);
   free_ = std::make_unique<SpscRing>(config_.records);
   producer_record_ = 0;
+  for (std::size_t m = 0; m < published_g_.size(); ++m) {
+    published_g_[m] = static_cast<float>(m);  // the stage starts uncorrected
+  }
+  published_v_ = {};
   for (std::uint32_t i = 1; i < config_.records; ++i) {
     free_->tryPush(i);
   }
@@ -55,6 +61,8 @@ void InlineCalibration::publish(std::uint32_t flags) {
   }
   t.flags = flags;
   t.version = ++version_;
+  published_g_ = m.response.inverseTable();
+  published_v_ = config_.calibrator.estimate_vignette ? m.vignette : photometric::VignetteModel{};
   if (config_.lossless && thread_.joinable()) {
     // The replay gate: one publication in flight at a time, stamped with its frame (the stage
     // takes it at that frame + its delay; at the end of a run nobody may take it: stop()).
@@ -155,7 +163,15 @@ void InlineCalibration::consume(photometric::CalibrationFrame& frame) {
         frame.sequence, 100.0 * calibrator_.stats().median_validation_error);
   } else if (u.model_changed && s == photometric::CalibrationState::Estimating &&
              config_.publish_estimates) {
-    publish(photometric::CorrectionEstimate);
+    const photometric::CalibrationModel& m = calibrator_.model();
+    const double change = photometric::correctionChange(
+        published_g_, published_v_, m.response.inverseTable(),
+        config_.calibrator.estimate_vignette ? m.vignette : photometric::VignetteModel{});
+    if (change >= config_.republish_change) {
+      publish(photometric::CorrectionEstimate);
+    } else {
+      held_.fetch_add(1, std::memory_order_relaxed);
+    }
   }
   consumed_up_to_.store(frame.sequence + 1, std::memory_order_release);
   processed_.fetch_add(1, std::memory_order_release);  // after publish(): the replay gate
@@ -198,6 +214,7 @@ CalibrationSnapshot InlineCalibration::snapshot() const {
   s.dropped_oldest = dropped_oldest_.load(std::memory_order_relaxed);
   s.skipped_no_record = skipped_.load(std::memory_order_relaxed);
   s.tables_published = published_.load(std::memory_order_relaxed);
+  s.estimates_held = held_.load(std::memory_order_relaxed);
   s.validated_at_frame = validated_at_.load(std::memory_order_relaxed);
   s.reopened = reopened_.load(std::memory_order_relaxed);
   return s;

@@ -25,6 +25,7 @@
 // thread; the calibration thread owns the OnlineCalibrator while running. snapshot() is
 // thread-safe (atomics). calibrator() may be read by the owner only when stopped.
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -48,6 +49,10 @@ struct InlineCalibrationConfig {
   // frame is calibrated and the result does not depend on thread timing. Never for cameras.
   bool lossless = false;
   bool publish_estimates = true;  // false: frames stay uncorrected until validated
+  // An estimate is published only when it moves the corrected images by at least this much
+  // (photometric::correctionChange) from the tables last published: every publication makes the
+  // odometry re-correct its window and forget the keyframes' brightness. 0: every estimate.
+  double republish_change = 0.0;
   ThreadSpec thread{"calibration", -1, SchedPolicy::Other, 0, std::size_t{1024} * 1024};
 };
 
@@ -59,6 +64,7 @@ struct CalibrationSnapshot {
   std::uint64_t dropped_oldest = 0;     // records dropped because the calibrator lagged
   std::uint64_t skipped_no_record = 0;  // frames not offered: every record was busy
   std::uint64_t tables_published = 0;
+  std::uint64_t estimates_held = 0;  // estimates not published: too close to the last tables
   std::int64_t validated_at_frame = -1;
   std::uint64_t reopened = 0;
 };
@@ -133,6 +139,10 @@ class InlineCalibration final : public ReplayGate {
   std::atomic<std::uint64_t> dropped_oldest_{0};
   std::atomic<std::uint64_t> skipped_{0};
   std::atomic<std::uint64_t> published_{0};
+  std::atomic<std::uint64_t> held_{0};
+  // What the last publication corrected with (calibration thread), for republish_change.
+  std::array<float, 256> published_g_{};
+  photometric::VignetteModel published_v_;
   std::atomic<std::uint64_t> handled_{0};  // sequence + 1 of the last frame the front end handled
   std::atomic<std::uint64_t> consumed_up_to_{0};  // sequence + 1 of the last frame consumed
   std::uint64_t consuming_ = 0;                   // calibration thread: the frame in consume()

@@ -162,13 +162,36 @@ TEST_F(SlamCliAccuracy, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrame
   EXPECT_LT(e_online, 2.0 * e_file);
   const json stats = readJson(dir_ / "online" / "stats.json");
   EXPECT_GT(stats["slam"]["recorrections"].get<int>(), 0);
+  // photometric.republish_change: estimates that move the corrected images by less than 5 %
+  // from the last tables are held back. The calibration is fed from the raw frames' features, so
+  // it makes the same estimates; published + held must be what the default published.
+  const fs::path cfg = dir_ / "republish.yaml";
+  std::ofstream(cfg) << "photometric:\n  republish_change: 0.05\n";
+  const json gated = slam(seq, "online", dir_ / "gated", cfg.string());
+  const json gstats = readJson(dir_ / "gated" / "stats.json");
+  const json& feed = stats["calibration"]["feed"];
+  const json& gfeed = gstats["calibration"]["feed"];
+  std::printf(
+      "republish_change 0.05: ATE %.3f %%, %d tables published, %d estimates held "
+      "(default: %d published)\n",
+      gated["ate"]["rmse_rel_path_pct"].get<double>(), gfeed["tables_published"].get<int>(),
+      gfeed["estimates_held"].get<int>(), feed["tables_published"].get<int>());
+  EXPECT_EQ(feed["estimates_held"].get<int>(), 0);
+  EXPECT_GT(gfeed["estimates_held"].get<int>(), 0);
+  EXPECT_EQ(gfeed["tables_published"].get<int>() + gfeed["estimates_held"].get<int>(),
+            feed["tables_published"].get<int>());
+  EXPECT_LT(gstats["slam"]["recorrections"].get<int>(), stats["slam"]["recorrections"].get<int>());
+  EXPECT_GT(gated["tracked_fraction"].get<double>(), 0.95);
+  EXPECT_LT(gated["ate"]["rmse_rel_path_pct"].get<double>(), e_off);
   // A replay as fast as possible applies each estimate at a frame fixed by the frame it was
   // computed after (the replay gate), so the online run, three threads and all, repeats bit for
-  // bit (without the gate: 0.4-3.9 % from run to run).
-  const json again = slam(seq, "online", dir_ / "online2");
-  EXPECT_EQ(readText(dir_ / "online" / "trajectory.txt"),
-            readText(dir_ / "online2" / "trajectory.txt"));
-  EXPECT_EQ(again["ate"]["rmse_rel_path_pct"].get<double>(), e_online);
+  // bit (without the gate: 0.4-3.9 % from run to run). Checked on the gated run: the gate's
+  // decisions must repeat too.
+  const json again = slam(seq, "online", dir_ / "gated2", cfg.string());
+  EXPECT_EQ(readText(dir_ / "gated" / "trajectory.txt"),
+            readText(dir_ / "gated2" / "trajectory.txt"));
+  EXPECT_EQ(again["ate"]["rmse_rel_path_pct"].get<double>(),
+            gated["ate"]["rmse_rel_path_pct"].get<double>());
 }
 
 // The embedded preset runs the odometry at half resolution (pyramid level 1 of the 640x480

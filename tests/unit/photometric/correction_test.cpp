@@ -5,6 +5,7 @@
 #include "photometric/correction.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 
@@ -99,6 +100,53 @@ TEST(Rectify, InvertsTheForwardModelWithinQuantisation) {
       EXPECT_NEAR(static_cast<double>(out(x, y)) / 255.0, e, step + 3e-4 * e) << x << "," << y;
     }
   }
+}
+
+// correctionChange: what a new calibration does to corrected images beyond a common scale.
+std::array<float, 256> gammaTable(double gamma, double scale = 1.0) {
+  std::array<float, 256> g{};
+  for (std::size_t m = 0; m < g.size(); ++m) {
+    g[m] = static_cast<float>(scale * std::pow(static_cast<double>(m) / 255.0, gamma));
+  }
+  return g;
+}
+
+TEST(CorrectionChange, IsZeroForTheSameTablesAndForACommonScale) {
+  const VignetteModel v{-0.3, 0.05, -0.02};
+  EXPECT_EQ(correctionChange(gammaTable(2.2), v, gammaTable(2.2), v), 0.0);
+  // A scale of g is a scale of every corrected pixel: the affine brightness takes it.
+  EXPECT_LT(correctionChange(gammaTable(2.2), v, gammaTable(2.2, 1.7), v), 1e-6);
+}
+
+TEST(CorrectionChange, GrowsWithTheChangeAndIsSymmetric) {
+  const VignetteModel v{-0.3, 0.05, -0.02};
+  const double small = correctionChange(gammaTable(2.2), v, gammaTable(2.2 * 1.02), v);
+  const double large = correctionChange(gammaTable(2.2), v, gammaTable(2.2 * 1.04), v);
+  EXPECT_GT(small, 0.0);
+  EXPECT_NEAR(large / small, 2.0, 0.05);  // log(g^(1+d) / g) = d log g: linear in d
+  EXPECT_DOUBLE_EQ(correctionChange(gammaTable(2.2 * 1.02), v, gammaTable(2.2), v), small);
+  // Changing g^gamma by d changes levels by d * log g: its spread over 8..247 at gamma 2.2.
+  double s = 0.0;
+  double s2 = 0.0;
+  for (int m = 8; m <= 247; ++m) {
+    const double d = 2.2 * 0.02 * std::log(m / 255.0);
+    s += d;
+    s2 += d * d;
+  }
+  const double n = 240.0;
+  EXPECT_NEAR(small, std::sqrt(s2 / n - (s / n) * (s / n)), 1e-4);
+}
+
+TEST(CorrectionChange, SeesAVignetteChangeAndNotItsAbsence) {
+  const std::array<float, 256> g = gammaTable(1.0);
+  const VignetteModel none{};
+  const VignetteModel mild{-0.1, 0.0, 0.0};
+  const VignetteModel strong{-0.3, 0.0, 0.0};
+  const double d_mild = correctionChange(g, none, g, mild);
+  const double d_strong = correctionChange(g, none, g, strong);
+  EXPECT_GT(d_mild, 0.01);
+  EXPECT_GT(d_strong, 2.5 * d_mild);
+  EXPECT_EQ(correctionChange(g, mild, g, mild), 0.0);
 }
 
 }  // namespace
