@@ -250,6 +250,7 @@ void Odometry::updateWindowPrior() {
 void Odometry::resetMap() {
   window_.reset();
   init_pending_ = {};
+  catchup_ = {};
   for (auto& s : immature_) {
     s.count = 0;
     s.record = -1;
@@ -324,6 +325,9 @@ FrameResult Odometry::mapBuilt(std::int64_t frame, std::int64_t t_ns, const Pyra
   } else {
     r = mapTracked(frame, t_ns, pyramid, track, skip_trace);
   }
+  if (catchup_.active && config_.init_catchup_per_map > 0) {
+    trackBufferedInitFrames(static_cast<std::size_t>(config_.init_catchup_per_map));
+  }
   frame_has_raw_ = false;  // the view is the caller's, for this frame only
   return r;
 }
@@ -370,6 +374,7 @@ void Odometry::startReference(std::int64_t frame, std::int64_t t_ns, const Pyram
             [](const InitTrack& a, const InitTrack& b) { return a.id < b.id; });
   have_init_ref_ = true;
   init_pending_ = {};
+  catchup_ = {};
   init_buffer_count_ = 0;
   init_buffer_start_ = 0;
   init_ref_frame_ = frame;
@@ -538,55 +543,74 @@ void Odometry::bufferInitFrame(std::int64_t frame, std::int64_t t_ns, const Pyra
   init_versions_[idx] = tables_version_;
 }
 
-void Odometry::trackBufferedInitFrames() {
-  if (init_buffer_count_ == 0 || init_pending_.slot0 < 0) {
-    return;
-  }
+void Odometry::beginInitCatchUp() {
   const int slot0 = init_pending_.slot0;
-  const std::int32_t rec0 = init_pending_.rec0;
-  const std::int64_t age = init_pending_.age;
-  const SE3d T_10 =
-      window_.keyframe(init_pending_.slot1).T_cw * window_.keyframe(slot0).T_cw.inverse();
+  catchup_.active = true;
+  catchup_.next = 0;
+  catchup_.slot0 = slot0;
+  catchup_.rec0 = init_pending_.rec0;
+  catchup_.age = init_pending_.age;
+  catchup_.xi =
+      (window_.keyframe(init_pending_.slot1).T_cw * window_.keyframe(slot0).T_cw.inverse()).log();
+  catchup_.T_prev = SE3d();  // the reference frame itself
+  catchup_.velocity =
+      SE3d::exp(catchup_.xi / static_cast<double>(std::max<std::int64_t>(1, catchup_.age)));
+  catchup_.ref_calibrated = slot_calibrated_[static_cast<std::size_t>(slot0)];
+  catchup_.ref_version = slot_version_[static_cast<std::size_t>(slot0)];
   init_pending_ = {};
   // Against the first keyframe and its points, from the pose interpolated along the two-view
   // motion (the frames lie between the two keyframes in time).
   num_ref_points_ = window_.projectInto(slot0, ref_points_);
   init_tracker_.setReference(window_.pyramid(slot0),
                              {ref_points_.data(), static_cast<std::size_t>(num_ref_points_)});
-  const Eigen::Matrix<double, 6, 1> xi = T_10.log();
-  SE3d T_prev;  // the reference frame itself
-  SE3d velocity = SE3d::exp(xi / static_cast<double>(std::max<std::int64_t>(1, age)));
+}
+
+void Odometry::trackBufferedInitFrames(std::size_t max_frames) {
+  if (!catchup_.active) {
+    if (init_buffer_count_ == 0 || init_pending_.slot0 < 0) {
+      return;
+    }
+    beginInitCatchUp();
+  }
   const std::size_t cap = init_images_.size();
-  for (std::size_t k = 0; k < init_buffer_count_; ++k) {
+  const std::size_t end = max_frames == 0
+                              ? init_buffer_count_
+                              : std::min(init_buffer_count_, catchup_.next + max_frames);
+  for (std::size_t k = catchup_.next; k < end; ++k) {
     const std::size_t idx = (init_buffer_start_ + k) % cap;
     const auto [frame, t_ns] = init_frames_[idx];
     init_pyramid_.build(init_images_[idx].view());
     init_gp_.build(init_pyramid_);
     const double f = static_cast<double>(frame - init_ref_frame_) /
-                     static_cast<double>(std::max<std::int64_t>(1, age));
+                     static_cast<double>(std::max<std::int64_t>(1, catchup_.age));
     // Two guesses: the previous waiting frame's pose moved on by its velocity, and the pose
     // interpolated along the motion between the two keyframes.
-    const std::array<SE3d, 2> guess = {velocity * T_prev, SE3d::exp(f * xi)};
+    const std::array<SE3d, 2> guess = {catchup_.velocity * catchup_.T_prev,
+                                       SE3d::exp(f * catchup_.xi)};
     AffinePrior prior;
-    // Corrected with the first keyframe's tables (not older ones it was re-corrected from).
-    if (slot_calibrated_[static_cast<std::size_t>(slot0)] &&
-        init_versions_[idx] == slot_version_[static_cast<std::size_t>(slot0)]) {
+    // Corrected with the tables the tracker's reference was (not older ones it was re-corrected
+    // from).
+    if (catchup_.ref_calibrated && init_versions_[idx] == catchup_.ref_version) {
       prior.weight_a = config_.affine_prior_a;
       prior.weight_b = config_.affine_prior_b;
     }
     const TrackResult tr = init_tracker_.trackBest(init_gp_, guess, {}, prior);
     if (tr.ok) {
-      velocity = tr.T_target_ref * T_prev.inverse();
-      T_prev = tr.T_target_ref;
-      recordFrame(frame, t_ns, rec0, tr.T_target_ref);
+      catchup_.velocity = tr.T_target_ref * catchup_.T_prev.inverse();
+      catchup_.T_prev = tr.T_target_ref;
+      recordFrame(frame, t_ns, catchup_.rec0, tr.T_target_ref);
       if (counters_.initializing > 0) {
         --counters_.initializing;
       }
       ++counters_.init_frames_tracked;
     }
   }
-  init_buffer_count_ = 0;
-  init_buffer_start_ = 0;
+  catchup_.next = end;
+  if (end >= init_buffer_count_) {
+    catchup_ = {};
+    init_buffer_count_ = 0;
+    init_buffer_start_ = 0;
+  }
 }
 
 FrameResult Odometry::mapTracked(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid,
@@ -779,8 +803,19 @@ void Odometry::activatePoints(int new_slot) {
 void Odometry::makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw,
                             const AffineBrightness& affine, const PyramidF32& pyramid) {
   const std::int64_t k0 = monotonicNs();
-  if (init_pending_.slot0 >= 0 && (window_.keyframes() >= kInitFlushKeyframes || window_.full())) {
-    trackBufferedInitFrames();
+  // The frames that waited for the initialisation: all of them before the first keyframe can
+  // leave the window, else a few per map() call from here on (mapBuilt).
+  if (catchup_.active && window_.full()) {
+    trackBufferedInitFrames(0);
+  } else if (init_pending_.slot0 >= 0 &&
+             (window_.keyframes() >= kInitFlushKeyframes || window_.full())) {
+    if (config_.init_catchup_per_map <= 0 || window_.full()) {
+      trackBufferedInitFrames(0);
+    } else if (init_buffer_count_ > 0) {
+      beginInitCatchUp();
+    } else {
+      init_pending_ = {};
+    }
   }
   if (window_.full()) {
     marginalizeOne();
@@ -818,7 +853,7 @@ void Odometry::makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T
 }
 
 void Odometry::finish() {
-  trackBufferedInitFrames();  // a run that ended before the window filled
+  trackBufferedInitFrames(0);  // a run that ended before the window filled
   for (int s : window_.order()) {
     const WindowKeyframeState& kf = window_.keyframe(s);
     if (kf.id >= 0) {

@@ -99,6 +99,12 @@ struct OdometryConfig {
   // Frames waiting for parallax kept (level-0 image each) and tracked once the map exists, so
   // that the trajectory starts at the reference; beyond it the oldest stay untracked.
   int init_buffer_frames = 30;
+  // Waiting frames tracked per map() call once the map has enough keyframes (0: all in the one
+  // call). At a camera's pace a catch-up of ~20 ms per frame at 640x480 in one call overran the
+  // ring in front of the mapping (18 frames: ~400 ms). The poses are the same either way: every
+  // waiting frame is tracked against the copy of the first keyframe taken when the catch-up
+  // starts (the rest is tracked at once before that keyframe can leave the window).
+  int init_catchup_per_map = 2;
   int max_lost_frames = 10;
   // The other motion guesses are tried when the constant-velocity one is lost or its RMSE is
   // above this factor times the last frame's.
@@ -272,7 +278,10 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   void marginalizeOne();
   void marginalizeSlot(int slot);
   void bufferInitFrame(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid);
-  void trackBufferedInitFrames();
+  // Tracks up to max_frames (0: all) of the frames that waited for the initialisation, starting
+  // the catch-up first when one is pending.
+  void trackBufferedInitFrames(std::size_t max_frames);
+  void beginInitCatchUp();
   int addKeyframeRecord(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw);
   void recordFrame(std::int64_t frame, std::int64_t t_ns, std::int32_t kf, const SE3d& T_f_kf);
   void resetMap();
@@ -334,6 +343,18 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
     int slot1 = -1;
     std::int64_t age = 0;  // frames between them
   } init_pending_;
+  struct InitCatchUp {
+    bool active = false;
+    std::size_t next = 0;  // buffered frames done
+    int slot0 = -1;
+    std::int32_t rec0 = -1;
+    std::int64_t age = 0;
+    Eigen::Matrix<double, 6, 1> xi = Eigen::Matrix<double, 6, 1>::Zero();  // log T_10
+    SE3d T_prev;
+    SE3d velocity;
+    bool ref_calibrated = false;  // the reference's tables when init_tracker_ took it
+    std::uint64_t ref_version = 0;
+  } catchup_;
   PyramidF32 init_pyramid_;
   GradientPyramid init_gp_;
   TwoViewEstimator two_view_;

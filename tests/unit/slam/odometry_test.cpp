@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <map>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -29,6 +30,7 @@ struct OdoRun {
   std::uint64_t allocs_after_warmup = 0;
   double ate_rmse = -1.0;
   double path = 0.0;
+  std::uint64_t max_init_tracked_per_call = 0;  // waiting frames one map()/process() call tracked
 };
 
 OdometryConfig testConfig(const testing::SimFrames& sim) {
@@ -61,7 +63,7 @@ struct TableSwitch {
 // is at most schedule[i % size] frames ahead (a mapping thread whose pace varies).
 OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int warmup = 1 << 30,
                    const TableSwitch& sw = {}, int lag = -1,
-                   const std::vector<int>& schedule = {}) {
+                   const std::vector<int>& schedule = {}, int catchup_per_map = 2) {
   OdoRun run;
   PyramidF32 corrected;
   corrected.allocate(sim.width(), sim.height(), sim.pyramid(0).levels());
@@ -71,7 +73,15 @@ OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int
   tc.max_tracks = 600;
   EXPECT_TRUE(ft.configure(sim.width(), sim.height(), tc));
   Odometry od;
-  EXPECT_TRUE(od.configure(testConfig(sim), sim.camera(), sim.width(), sim.height()));
+  OdometryConfig od_config = testConfig(sim);
+  od_config.init_catchup_per_map = catchup_per_map;
+  EXPECT_TRUE(od.configure(od_config, sim.camera(), sim.width(), sim.height()));
+  std::uint64_t init_tracked = 0;
+  const auto count_catchup = [&] {
+    const std::uint64_t n = od.counters().init_frames_tracked;
+    run.max_init_tracked_per_call = std::max(run.max_init_tracked_per_call, n - init_tracked);
+    init_tracked = n;
+  };
   std::vector<features::TrackPoint> tp(1200);
   // The split: a tracker of its own, the reference hand-over, the frames in flight.
   FrameTracker tracker;
@@ -95,6 +105,7 @@ OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int
     const auto jj = static_cast<std::size_t>(j);
     od.map(j, static_cast<std::int64_t>(j) * 33'333'333, sim.pyramid(repeat_first ? 0 : j),
            {tracks_of[jj].data(), num_tracks_of[jj]}, in_flight[jj]);
+    count_catchup();
     if (od.referenceSerial() != adopted) {
       adopted = od.referenceSerial();
       reference.assign(od.reference());
@@ -135,6 +146,7 @@ OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int
     }
     if (lag < 0) {
       od.process(i, static_cast<std::int64_t>(i) * 33'333'333, *pyr, {tp.data(), n});
+      count_catchup();
       continue;
     }
     const auto ii = static_cast<std::size_t>(i);
@@ -245,6 +257,39 @@ TEST(OdometryAccuracy, TrackerAheadOfTheMappingTracksEveryFrame) {
   // out, 0.85 % (0.69 %): one short sequence, within its noise either way.
   EXPECT_LT(sync.ate_rmse / sync.path, 0.01);
   EXPECT_LT(r.ate_rmse / r.path, 2.0 * sync.ate_rmse / sync.path);
+}
+
+// The frames that waited for the initialisation are caught up two per mapping call
+// (init_catchup_per_map) instead of all in one, so that one long call does not overrun the ring
+// in front of the mapping at a camera's pace. None of them is lost, and every pose is the same as
+// with the one-call catch-up, bit for bit (the same reference copy, the same guesses).
+TEST(Odometry, CatchesUpOnTheWaitingFramesAFewPerMappingCall) {
+  testing::SimFrames sim("const", 1, 120, 320, /*clean=*/false);
+  ASSERT_TRUE(sim.ok());
+  const OdoRun once = runOdometry(sim, false, 1 << 30, {}, /*lag=*/3, {}, /*catchup=*/0);
+  const OdoRun spread = runOdometry(sim, false, 1 << 30, {}, /*lag=*/3, {}, /*catchup=*/2);
+  ASSERT_GE(spread.counters.initialized_at_frame, 2);
+  EXPECT_EQ(spread.counters.lost, 0U);
+  EXPECT_EQ(spread.frames.size(), 120U - spread.counters.initializing);
+  EXPECT_EQ(spread.counters.init_frames_tracked, once.counters.init_frames_tracked);
+  EXPECT_GT(once.max_init_tracked_per_call, 2U);
+  EXPECT_LE(spread.max_init_tracked_per_call, 2U);
+  EXPECT_GT(spread.counters.init_frames_tracked, 2U);
+  std::printf("catch-up of %llu waiting frames: at most %llu per call (one call: %llu), ATE %.3f %% "
+              "(one call %.3f %%)\n",
+              static_cast<unsigned long long>(spread.counters.init_frames_tracked),
+              static_cast<unsigned long long>(spread.max_init_tracked_per_call),
+              static_cast<unsigned long long>(once.max_init_tracked_per_call),
+              100.0 * spread.ate_rmse / spread.path, 100.0 * once.ate_rmse / once.path);
+  // Records come in the order frames were tracked (the waiting ones later when spread): by frame.
+  const auto byFrame = [](const OdoRun& r) {
+    std::map<std::int64_t, Eigen::Matrix4d> m;
+    for (std::size_t i = 0; i < r.frames.size(); ++i) {
+      m[r.frames[i].frame] = r.poses[i].matrix();
+    }
+    return m;
+  };
+  EXPECT_EQ(byFrame(spread), byFrame(once));
 }
 
 // The mapping's pace varies (a keyframe takes several frames' time, a non-keyframe less than
