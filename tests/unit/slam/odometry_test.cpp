@@ -62,8 +62,8 @@ struct TableSwitch {
 // schedule (non-empty, lag >= 0): after tracking frame i the mapping catches up until the tracker
 // is at most schedule[i % size] frames ahead (a mapping thread whose pace varies).
 OdoRun runOdometry(const testing::SimFrames& sim, bool repeat_first = false, int warmup = 1 << 30,
-                   const TableSwitch& sw = {}, int lag = -1,
-                   const std::vector<int>& schedule = {}, int catchup_per_map = 2) {
+                   const TableSwitch& sw = {}, int lag = -1, const std::vector<int>& schedule = {},
+                   int catchup_per_map = 2) {
   OdoRun run;
   PyramidF32 corrected;
   corrected.allocate(sim.width(), sim.height(), sim.pyramid(0).levels());
@@ -275,12 +275,13 @@ TEST(Odometry, CatchesUpOnTheWaitingFramesAFewPerMappingCall) {
   EXPECT_GT(once.max_init_tracked_per_call, 2U);
   EXPECT_LE(spread.max_init_tracked_per_call, 2U);
   EXPECT_GT(spread.counters.init_frames_tracked, 2U);
-  std::printf("catch-up of %llu waiting frames: at most %llu per call (one call: %llu), ATE %.3f %% "
-              "(one call %.3f %%)\n",
-              static_cast<unsigned long long>(spread.counters.init_frames_tracked),
-              static_cast<unsigned long long>(spread.max_init_tracked_per_call),
-              static_cast<unsigned long long>(once.max_init_tracked_per_call),
-              100.0 * spread.ate_rmse / spread.path, 100.0 * once.ate_rmse / once.path);
+  std::printf(
+      "catch-up of %llu waiting frames: at most %llu per call (one call: %llu), ATE %.3f %% "
+      "(one call %.3f %%)\n",
+      static_cast<unsigned long long>(spread.counters.init_frames_tracked),
+      static_cast<unsigned long long>(spread.max_init_tracked_per_call),
+      static_cast<unsigned long long>(once.max_init_tracked_per_call),
+      100.0 * spread.ate_rmse / spread.path, 100.0 * once.ate_rmse / once.path);
   // Records come in the order frames were tracked (the waiting ones later when spread): by frame.
   const auto byFrame = [](const OdoRun& r) {
     std::map<std::int64_t, Eigen::Matrix4d> m;
