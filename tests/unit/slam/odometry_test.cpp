@@ -266,8 +266,8 @@ TEST(OdometryAccuracy, TrackerAheadOfTheMappingTracksEveryFrame) {
 TEST(Odometry, CatchesUpOnTheWaitingFramesAFewPerMappingCall) {
   testing::SimFrames sim("const", 1, 120, 320, /*clean=*/false);
   ASSERT_TRUE(sim.ok());
-  const OdoRun once = runOdometry(sim, false, 1 << 30, {}, /*lag=*/3, {}, /*catchup=*/0);
-  const OdoRun spread = runOdometry(sim, false, 1 << 30, {}, /*lag=*/3, {}, /*catchup=*/2);
+  const OdoRun once = runOdometry(sim, false, 1 << 30, {}, /*lag=*/3, {}, /*catchup_per_map=*/0);
+  const OdoRun spread = runOdometry(sim, false, 1 << 30, {}, /*lag=*/3, {}, /*catchup_per_map=*/2);
   ASSERT_GE(spread.counters.initialized_at_frame, 2);
   EXPECT_EQ(spread.counters.lost, 0U);
   EXPECT_EQ(spread.frames.size(), 120U - spread.counters.initializing);
@@ -283,14 +283,14 @@ TEST(Odometry, CatchesUpOnTheWaitingFramesAFewPerMappingCall) {
       static_cast<unsigned long long>(once.max_init_tracked_per_call),
       100.0 * spread.ate_rmse / spread.path, 100.0 * once.ate_rmse / once.path);
   // Records come in the order frames were tracked (the waiting ones later when spread): by frame.
-  const auto byFrame = [](const OdoRun& r) {
+  const auto by_frame = [](const OdoRun& r) {
     std::map<std::int64_t, Eigen::Matrix4d> m;
     for (std::size_t i = 0; i < r.frames.size(); ++i) {
       m[r.frames[i].frame] = r.poses[i].matrix();
     }
     return m;
   };
-  EXPECT_EQ(byFrame(spread), byFrame(once));
+  EXPECT_EQ(by_frame(spread), by_frame(once));
 }
 
 // The mapping's pace varies (a keyframe takes several frames' time, a non-keyframe less than
