@@ -81,3 +81,17 @@ doc=docs/SLAM_RESULTS.md
 } > "$doc.tmp"
 mv "$doc.tmp" "$doc"
 echo "wrote $doc"
+# docs/BENCHMARKS.md ends with a copy of this file (scripts/bench.sh writes it there); refresh
+# that copy in the same form, so that the two do not drift between benchmark runs.
+bench=docs/BENCHMARKS.md
+heading="## SLAM end to end (copied from docs/SLAM_RESULTS.md)"
+if [[ -f "$bench" ]] && grep -qxF "$heading" "$bench"; then
+  {
+    awk -v h="$heading" '$0 == h { exit } { print }' "$bench"
+    echo "$heading"
+    echo
+    sed '1{/^# /d}' "$doc"
+  } >"$bench.tmp"
+  mv "$bench.tmp" "$bench"
+  echo "refreshed its copy in $bench"
+fi
