@@ -7,6 +7,8 @@
 #   scripts/bench.sh [--min-time SECONDS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# shellcheck source=scripts/lib/slam_results_copy.sh
+source scripts/lib/slam_results_copy.sh
 min_time=0.5
 [[ "${1:-}" == "--min-time" ]] && min_time="${2:?}"
 bash scripts/deps.sh
@@ -40,9 +42,7 @@ tmp=$(mktemp)
   # here with its own date, command and commit.
   if [[ -f docs/SLAM_RESULTS.md ]]; then
     echo
-    echo "## SLAM end to end (copied from docs/SLAM_RESULTS.md)"
-    echo
-    sed '1{/^# /d}' docs/SLAM_RESULTS.md
+    slam_results_section
   fi
 } >"$tmp"
 mv "$tmp" "$out"

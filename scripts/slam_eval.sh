@@ -83,14 +83,13 @@ mv "$doc.tmp" "$doc"
 echo "wrote $doc"
 # docs/BENCHMARKS.md ends with a copy of this file (scripts/bench.sh writes it there); refresh
 # that copy in the same form, so that the two do not drift between benchmark runs.
+# shellcheck source=scripts/lib/slam_results_copy.sh
+source scripts/lib/slam_results_copy.sh
 bench=docs/BENCHMARKS.md
-heading="## SLAM end to end (copied from docs/SLAM_RESULTS.md)"
-if [[ -f "$bench" ]] && grep -qxF "$heading" "$bench"; then
+if [[ -f "$bench" ]] && grep -qxF "$slam_results_heading" "$bench"; then
   {
-    awk -v h="$heading" '$0 == h { exit } { print }' "$bench"
-    echo "$heading"
-    echo
-    sed '1{/^# /d}' "$doc"
+    awk -v h="$slam_results_heading" '$0 == h { exit } { print }' "$bench"
+    slam_results_section
   } >"$bench.tmp"
   mv "$bench.tmp" "$bench"
   echo "refreshed its copy in $bench"
