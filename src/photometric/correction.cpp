@@ -23,31 +23,32 @@ bool clamped(double v) {
 
 double correctionChange(const std::array<float, 256>& g_a, const VignetteModel& v_a,
                         const std::array<float, 256>& g_b, const VignetteModel& v_b) {
-  // Levels: the dark end's few grey levels of g make a log ratio mostly quantisation.
-  constexpr std::size_t kLo = 8;
-  constexpr std::size_t kHi = 247;
-  double s = 0.0;
-  double s2 = 0.0;
-  for (std::size_t m = kLo; m <= kHi; ++m) {
-    const double a = std::max(static_cast<double>(g_a[m]), 1e-12);
-    const double b = std::max(static_cast<double>(g_b[m]), 1e-12);
-    const double d = std::log(b / a);
-    s += d;
-    s2 += d * d;
-  }
-  constexpr auto kLevels = static_cast<double>(kHi - kLo + 1);
-  const double var_g = std::max(s2 / kLevels - (s / kLevels) * (s / kLevels), 0.0);
+  // The variance of d(i) over i = 0 .. n-1.
+  const auto variance = [](int n, const auto& d) {
+    double s = 0.0;
+    double s2 = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const double v = d(i);
+      s += v;
+      s2 += v * v;
+    }
+    const double mean = s / n;
+    return std::max(s2 / n - mean * mean, 0.0);
+  };
+  // Levels 8..247: the dark end's few grey levels of g make a log ratio mostly quantisation.
+  constexpr int kLo = 8;
+  constexpr int kHi = 247;
+  const double var_g = variance(kHi - kLo + 1, [&](int i) {
+    const auto m = static_cast<std::size_t>(kLo + i);
+    return std::log(std::max(static_cast<double>(g_b[m]), 1e-12) /
+                    std::max(static_cast<double>(g_a[m]), 1e-12));
+  });
   // Radii spaced evenly in R^2: equal image area per sample (inside the inscribed circle).
   constexpr int kRadii = 16;
-  s = 0.0;
-  s2 = 0.0;
-  for (int i = 0; i < kRadii; ++i) {
+  const double var_v = variance(kRadii, [&](int i) {
     const double r = std::sqrt((i + 0.5) / kRadii);
-    const double d = std::log(std::max(v_a(r), 1e-9) / std::max(v_b(r), 1e-9));
-    s += d;
-    s2 += d * d;
-  }
-  const double var_v = std::max(s2 / kRadii - (s / kRadii) * (s / kRadii), 0.0);
+    return std::log(std::max(v_a(r), 1e-9) / std::max(v_b(r), 1e-9));
+  });
   return std::sqrt(var_g + var_v);
 }
 

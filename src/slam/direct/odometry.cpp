@@ -547,7 +547,6 @@ void Odometry::beginInitCatchUp() {
   const int slot0 = init_pending_.slot0;
   catchup_.active = true;
   catchup_.next = 0;
-  catchup_.slot0 = slot0;
   catchup_.rec0 = init_pending_.rec0;
   catchup_.age = init_pending_.age;
   catchup_.xi =
@@ -803,19 +802,15 @@ void Odometry::activatePoints(int new_slot) {
 void Odometry::makeKeyframe(std::int64_t frame, std::int64_t t_ns, const SE3d& T_cw,
                             const AffineBrightness& affine, const PyramidF32& pyramid) {
   const std::int64_t k0 = monotonicNs();
-  // The frames that waited for the initialisation: all of them before the first keyframe can
-  // leave the window, else a few per map() call from here on (mapBuilt).
-  if (catchup_.active && window_.full()) {
+  // The frames that waited for the initialisation, once the map has a few keyframes: a few per
+  // map() call from here on (mapBuilt), and all that are left before the first keyframe can
+  // leave the window.
+  const bool due =
+      init_pending_.slot0 >= 0 && (window_.keyframes() >= kInitFlushKeyframes || window_.full());
+  if (due && config_.init_catchup_per_map > 0 && !window_.full() && init_buffer_count_ > 0) {
+    beginInitCatchUp();
+  } else if (due || (catchup_.active && window_.full())) {
     trackBufferedInitFrames(0);
-  } else if (init_pending_.slot0 >= 0 &&
-             (window_.keyframes() >= kInitFlushKeyframes || window_.full())) {
-    if (config_.init_catchup_per_map <= 0 || window_.full()) {
-      trackBufferedInitFrames(0);
-    } else if (init_buffer_count_ > 0) {
-      beginInitCatchUp();
-    } else {
-      init_pending_ = {};
-    }
   }
   if (window_.full()) {
     marginalizeOne();

@@ -346,7 +346,6 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
   struct InitCatchUp {
     bool active = false;
     std::size_t next = 0;  // buffered frames done
-    int slot0 = -1;
     std::int32_t rec0 = -1;
     std::int64_t age = 0;
     Eigen::Matrix<double, 6, 1> xi = Eigen::Matrix<double, 6, 1>::Zero();  // log T_10
