@@ -39,7 +39,7 @@ double correctionChange(const std::array<float, 256>& g_a, const VignetteModel& 
   constexpr int kLo = 8;
   constexpr int kHi = 247;
   const double var_g = variance(kHi - kLo + 1, [&](int i) {
-    const auto m = static_cast<std::size_t>(kLo + i);
+    const std::size_t m = static_cast<std::size_t>(kLo) + static_cast<std::size_t>(i);
     return std::log(std::max(static_cast<double>(g_b[m]), 1e-12) /
                     std::max(static_cast<double>(g_a[m]), 1e-12));
   });
