@@ -49,6 +49,11 @@ void InlineCalibration::load(const photometric::CalibrationModel& model) {
   publish(photometric::CorrectionFromFile);
 }
 
+photometric::VignetteModel InlineCalibration::correctedVignette(
+    const photometric::CalibrationModel& m) const {
+  return config_.calibrator.estimate_vignette ? m.vignette : photometric::VignetteModel{};
+}
+
 void InlineCalibration::publish(std::uint32_t flags) {
   photometric::CorrectionTables& t = stage_->corrections().back();
   const photometric::CalibrationModel& m = calibrator_.model();
@@ -62,7 +67,7 @@ void InlineCalibration::publish(std::uint32_t flags) {
   t.flags = flags;
   t.version = ++version_;
   published_g_ = m.response.inverseTable();
-  published_v_ = config_.calibrator.estimate_vignette ? m.vignette : photometric::VignetteModel{};
+  published_v_ = correctedVignette(m);
   if (config_.lossless && thread_.joinable()) {
     // The replay gate: one publication in flight at a time, stamped with its frame (the stage
     // takes it at that frame + its delay; at the end of a run nobody may take it: stop()).
@@ -165,8 +170,7 @@ void InlineCalibration::consume(photometric::CalibrationFrame& frame) {
              config_.publish_estimates) {
     const photometric::CalibrationModel& m = calibrator_.model();
     const double change = photometric::correctionChange(
-        published_g_, published_v_, m.response.inverseTable(),
-        config_.calibrator.estimate_vignette ? m.vignette : photometric::VignetteModel{});
+        published_g_, published_v_, m.response.inverseTable(), correctedVignette(m));
     if (change >= config_.republish_change) {
       publish(photometric::CorrectionEstimate);
     } else {

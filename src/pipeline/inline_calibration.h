@@ -118,6 +118,9 @@ class InlineCalibration final : public ReplayGate {
   void loop();
   void consume(photometric::CalibrationFrame& frame);
   void publish(std::uint32_t flags);
+  // The vignette the tables correct with: the model's, or none when it is not estimated.
+  [[nodiscard]] photometric::VignetteModel correctedVignette(
+      const photometric::CalibrationModel& m) const;
 
   InlineCalibrationConfig config_;
   photometric::OnlineCalibrator calibrator_;

@@ -233,6 +233,13 @@ TEST(Odometry, SplitInLockStepEqualsTheSynchronousOdometry) {
   EXPECT_EQ(b.counters.keyframes_declined, 0U);
 }
 
+// The bound of the split runs: the synchronous odometry under 1 % of the path, the split one
+// within twice its error (one short sequence moves by +-0.2 % with any change).
+void expectWithinTwiceSync(const OdoRun& sync, const OdoRun& r) {
+  EXPECT_LT(sync.ate_rmse / sync.path, 0.01);
+  EXPECT_LT(r.ate_rmse / r.path, 2.0 * sync.ate_rmse / sync.path);
+}
+
 // The tracker 3 frames ahead of the mapping (a mapping thread busy with a keyframe): frames are
 // aligned against the keyframe before the newest and carried over to it; the keyframe rule is
 // declined for them; the frames right after initialisation are tracked by the mapping itself.
@@ -255,8 +262,7 @@ TEST(OdometryAccuracy, TrackerAheadOfTheMappingTracksEveryFrame) {
               100.0 * r.ate_rmse / r.path, 100.0 * sync.ate_rmse / sync.path);
   // Measured 1.04 % (sync 0.61 %); with the 20x15 coarsest level, before the tracker left it
   // out, 0.85 % (0.69 %): one short sequence, within its noise either way.
-  EXPECT_LT(sync.ate_rmse / sync.path, 0.01);
-  EXPECT_LT(r.ate_rmse / r.path, 2.0 * sync.ate_rmse / sync.path);
+  expectWithinTwiceSync(sync, r);
 }
 
 // The frames that waited for the initialisation are caught up two per mapping call
@@ -320,8 +326,7 @@ TEST(OdometryAccuracy, TrackerWithAVaryingLeadTracksEveryFrame) {
   EXPECT_EQ(r.frames.size(), 120U - r.counters.initializing);
   EXPECT_GT(r.counters.keyframes_declined, 0U);
   // Measured 0.96 % (sync 0.61 %); 0.75 % (0.69 %) with the 20x15 level.
-  EXPECT_LT(sync.ate_rmse / sync.path, 0.01);
-  EXPECT_LT(r.ate_rmse / r.path, 2.0 * sync.ate_rmse / sync.path);
+  expectWithinTwiceSync(sync, r);
 }
 
 TEST(Odometry, NeverInitialisesOnACameraAtRest) {
