@@ -31,6 +31,8 @@ photometric:
   mode: auto              # auto: file when the dataset has pcalib.txt/vignette.png, else off;
                           # file; off; online: inline calibration (OSPC) from the stream
   normalize_exposure: true  # divide by the exposure (relative to the first frame's)
+  saturated_from: 255     # raw levels >= this are the sensor's clip: they keep the first frame's
+                          # exposure scale, so a clipped surface keeps one brightness; 256: off
   # The inline calibration (mode online, and `lumaslam calibrate`):
   until_validated: estimate # frames before validation: estimate (best so far) or uncorrected
   republish_change: 0.0   # hold back an estimate that moves corrected images by less than this

@@ -284,6 +284,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
                               &cfg.photometric_mode);
     AppConfig::Calibration& c = cfg.calibration;
     s.boolean("normalize_exposure", &c.normalize_exposure);
+    s.integer("saturated_from", 1, 256, &c.saturated_from);
     bool uncorrected = !c.publish_estimates;
     s.choice<bool>("until_validated", {{"estimate", false}, {"uncorrected", true}}, &uncorrected);
     c.publish_estimates = !uncorrected;

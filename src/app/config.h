@@ -53,6 +53,7 @@ struct AppConfig {
   // The inline calibration (--photometric online, `lumaslam calibrate`); docs/CALIBRATION.md.
   struct Calibration {
     bool normalize_exposure = true;  // rectify to I' = g[M] invV / e (relative to frame 0)
+    int saturated_from = 255;        // raw levels >= this are clipped: not scaled by 1 / e
     bool publish_estimates = true;   // until validated: best estimate (true) or uncorrected
     double republish_change = 0.0;   // an estimate closer than this to the last tables waits
     std::string response_model =

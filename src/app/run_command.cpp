@@ -315,6 +315,7 @@ int runCommand(const RunOptions& options) {
     return fail(pc.error());
   }
   pc->normalize_exposure = cfg->calibration.normalize_exposure;
+  pc->saturated_from = cfg->calibration.saturated_from;
   const bool online = photometric_mode == "online";
   // The SLAM needs room for its pyramid, ORB cells and point pattern; below this it is off (the
   // pipeline still runs: photometric correction, calibration, stats).
@@ -583,6 +584,7 @@ int runCommand(const RunOptions& options) {
     }
   }
   j["photometric"] = {{"normalize_exposure", cfg->calibration.normalize_exposure},
+                      {"saturated_from", cfg->calibration.saturated_from},
                       {"tables_swapped", photometric.swaps()},
                       {"last_tables_version", photometric.current().version}};
   if (slam) {

@@ -65,6 +65,7 @@ void copyTables(const CorrectionTables& src, CorrectionTables& dst) {
   dst.has_vignette = src.has_vignette;
   dst.version = src.version;
   dst.flags = src.flags;
+  dst.saturated_from = src.saturated_from;
   if (src.has_vignette) {
     copyPixels(src.inverse_vignette.view(), dst.inverse_vignette.view());
   }
@@ -163,9 +164,10 @@ void rectify(const ImageView<const std::uint8_t>& in, const CorrectionTables& ta
   // The exposure scale (and the map's fixed-point unit) go into a copy of the LUT: 256
   // multiplies per frame instead of one per pixel.
   std::array<float, 256> lut;  // NOLINT(cppcoreguidelines-pro-type-member-init): filled below
-  const float unit = tables.has_vignette ? scale / kInverseVignetteOne : scale;
+  const float map_unit = tables.has_vignette ? 1.0F / kInverseVignetteOne : 1.0F;
+  const auto clipped = static_cast<std::size_t>(std::clamp(tables.saturated_from, 0, 256));
   for (std::size_t m = 0; m < lut.size(); ++m) {
-    lut[m] = tables.lut[m] * unit;
+    lut[m] = tables.lut[m] * (m < clipped ? scale * map_unit : map_unit);
   }
   // Two passes per row: the gathers write the output row (2.5 kB at 640 px, still in L1), then
   // one contiguous multiply by 1/V that the compiler vectorises (SSE2/NEON). Gathering into a

@@ -18,6 +18,13 @@
 // 1.5x slower (bench/photometric_bench.cpp) for a precision far below the input's 8-bit step.
 // A vignette darker than 1/16 at some pixel is clamped there (reported by bake()).
 //
+// Clipped levels (saturated_from): a pixel at the sensor's clip level says only that its
+// radiance is above what that level means at this exposure. Scaling it by e_ref / e like the
+// others would make a bright window that stays clipped change its corrected brightness with
+// every exposure change (darker when the exposure rises), which no scene does; these levels
+// keep the value they have at the reference exposure instead (scale 1), so a clipped surface
+// stays one constant brightness (times invV) from frame to frame. 256: no level is treated so.
+//
 // Thread-safety: CorrectionTables is a value; rectify() is reentrant (reads tables, writes out).
 
 #include <array>
@@ -42,6 +49,9 @@ struct CorrectionTables {
   ImageU16 inverse_vignette;
   std::uint64_t version = 0;  // set by whoever publishes the tables; increases (stats, logs)
   std::uint32_t flags = 0;    // CorrectionFlag bits
+  // Raw levels >= this are not exposure-scaled by rectify() (see above); 256: none. A property
+  // of the camera, set once by the owner of the tables (the bake functions leave it alone).
+  int saturated_from = 256;
 
   // Allocates the map (start-up); the bake functions below then never allocate.
   void reserve(int width, int height) { inverse_vignette.resize(width, height); }
@@ -75,7 +85,8 @@ double correctionChange(const std::array<float, 256>& g_a, const VignetteModel& 
 // The map entry for 1 / V (clamped to the 16-bit range).
 std::uint16_t inverseVignetteEntry(double v);
 
-// out(x) = lut[in(x)] * scale * invV(x). Sizes must agree (checked by the caller); no
+// out(x) = lut[in(x)] * scale * invV(x), with scale 1 for in(x) >= tables.saturated_from.
+// Sizes must agree (checked by the caller); no
 // allocation, no branches in the inner loop; portable C++ the compiler can unroll.
 void rectify(const ImageView<const std::uint8_t>& in, const CorrectionTables& tables, float scale,
              const ImageView<float>& out);

@@ -24,7 +24,14 @@ Result<void> PhotometricStage::configure(PhotometricConfig config) {
   width_ = config.width;
   height_ = config.height;
   normalize_exposure_ = config.normalize_exposure;
-  tables_.init([&](photometric::CorrectionTables& t) { t.reserve(width_, height_); });
+  if (config.saturated_from < 1 || config.saturated_from > 256) {
+    return usageError("photometric stage: saturated_from " + std::to_string(config.saturated_from) +
+                      " is not a level in 1..256");
+  }
+  tables_.init([&](photometric::CorrectionTables& t) {
+    t.reserve(width_, height_);
+    t.saturated_from = config.saturated_from;
+  });
   photometric::CorrectionTables& t = tables_.back();
   if (config.inverse_response.has_value()) {
     ImageF32 v;
@@ -61,6 +68,7 @@ Result<void> PhotometricStage::configure(PhotometricConfig config) {
     history_version_[i].store(0, std::memory_order_relaxed);
     if (keep_history_) {
       history_[i].reserve(width_, height_);
+      history_[i].saturated_from = config.saturated_from;
     }
   }
   if (keep_history_) {

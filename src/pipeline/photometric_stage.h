@@ -55,6 +55,9 @@ struct PhotometricConfig {
   std::optional<ImageF32> inverse_vignette;
   // Multiply by e_ref / e (the /e of the rectification equation).
   bool normalize_exposure = false;
+  // Raw levels at or above this are the sensor's clip: not exposure-scaled (correction.h); 256:
+  // none. Carried by every table buffer, so the odometry's re-corrections do the same.
+  int saturated_from = 256;
   // Keep the tables of the last kTableHistory versions for a later stage (see above).
   bool keep_history = false;
 };

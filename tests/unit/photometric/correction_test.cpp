@@ -62,6 +62,48 @@ TEST_P(RectifyWidths, EqualsTheEquationAtEveryPixel) {
 
 INSTANTIATE_TEST_SUITE_P(BlocksAndTails, RectifyWidths, ::testing::Values(1, 7, 8, 9, 37, 640));
 
+// A level at or above saturated_from keeps its scale-1 value (times 1/V); every other level is
+// exposure-scaled as before. copyTables carries the setting with the tables.
+TEST(Rectify, ClippedLevelsAreNotExposureScaled) {
+  const int w = 16;
+  const int h = 16;
+  ImageU8 in(w, h);
+  for (int i = 0; i < w * h; ++i) {
+    in.data()[i] = static_cast<std::uint8_t>(i);  // every level once
+  }
+  const Response r = Response::builtin();
+  const VignetteModel v{-0.3, 0.05, -0.1};
+  CorrectionTables t;
+  t.reserve(w, h);
+  ASSERT_TRUE(bake(r, &v, w, h, t).has_value());
+  t.saturated_from = 250;
+  CorrectionTables copy;
+  copy.reserve(w, h);
+  copyTables(t, copy);
+  EXPECT_EQ(copy.saturated_from, 250);
+  const float scale = 2.5F;
+  ImageF32 out(w, h);
+  ImageF32 unscaled(w, h);
+  rectify(in.view(), copy, scale, out.view());
+  rectify(in.view(), copy, 1.0F, unscaled.view());
+  int clipped = 0;
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      if (in(x, y) >= 250) {
+        EXPECT_FLOAT_EQ(out(x, y), unscaled(x, y)) << static_cast<int>(in(x, y));
+        ++clipped;
+      } else {
+        EXPECT_FLOAT_EQ(out(x, y), scale * unscaled(x, y)) << static_cast<int>(in(x, y));
+      }
+    }
+  }
+  EXPECT_EQ(clipped, 6);
+  // 256 (the default): nothing is exempt.
+  copy.saturated_from = 256;
+  rectify(in.view(), copy, scale, out.view());
+  EXPECT_FLOAT_EQ(out(w - 1, h - 1), scale * unscaled(w - 1, h - 1));
+}
+
 TEST(Rectify, InvertsTheForwardModelWithinQuantisation) {
   const int w = 64;
   const int h = 48;
