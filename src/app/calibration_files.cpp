@@ -40,6 +40,7 @@ pipeline::InlineCalibrationConfig inlineCalibrationConfig(const AppConfig& cfg, 
   c.response.model = a.response_model == "quadratic" ? ph::ResponseModelKind::Quadratic
                                                      : ph::ResponseModelKind::Emor;
   c.response.emor_coefficients = a.emor_coefficients;
+  c.vignette_before_response = a.vignette_before_response;
   c.validation.threshold = a.validation_threshold;
   c.validation.required_consecutive = static_cast<std::size_t>(a.validation_pairs);
   c.validation.window = std::max<std::size_t>(2 * c.validation.required_consecutive, 30);
@@ -148,7 +149,11 @@ json calibrationJson(const ph::OnlineCalibrator& cal, int width, int height) {
       {"state", ph::toString(cal.state())},
       {"validated", cal.state() == ph::CalibrationState::Validated},
       {"has_estimate", m.has_estimate},
-      {"response", {{"model", modelName(m.model)}, {"coefficients", m.coefficients}}},
+      {"response",
+       cal.vignetteOnly()
+           ? json{{"model", "linear: not estimated (no exposure change yet; vignette only)"},
+                  {"coefficients", json::array()}}
+           : json{{"model", modelName(m.model)}, {"coefficients", m.coefficients}}},
       {"vignette",
        {{"model", "1 + v1 R^2 + v2 R^4 + v3 R^6, R = 1 at the corners"},
         {"v1", m.vignette.v1},
@@ -167,6 +172,7 @@ json calibrationJson(const ph::OnlineCalibrator& cal, int width, int height) {
       {"vignette_pairs", s.vignette_pairs},
       {"estimates", s.estimates},
       {"estimate_failures", s.estimate_failures},
+      {"vignette_only_estimates", s.vignette_only_estimates},
       {"last_estimator_error", s.last_error},
       {"exposure_estimated", s.exposure_estimated},
       {"correspondences",

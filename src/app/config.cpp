@@ -293,6 +293,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
                           {{"auto", "auto"}, {"emor", "emor"}, {"quadratic", "quadratic"}},
                           &c.response_model);
     s.integer("emor_coefficients", 1, 25, &c.emor_coefficients);
+    s.boolean("vignette_before_response", &c.vignette_before_response);
     s.real("validation_threshold", 1e-4, 0.5, &c.validation_threshold);
     s.integer("validation_pairs", 1, 10000, &c.validation_pairs);
     s.real("failure_median", 1e-4, 1.0, &c.failure_median);

@@ -89,6 +89,18 @@ Result<void> OnlineCalibrator::configure(const CalibratorConfig& config,
   state_ = CalibrationState::Estimating;
   model_ = CalibrationModel{};
   model_.response = Response::builtin();
+  vignette_only_ = false;
+  {
+    std::array<float, 256> g{};
+    for (std::size_t m = 0; m < g.size(); ++m) {
+      g[m] = static_cast<float>(m) / 255.0F;
+    }
+    auto lin = Response::fromInverse(g, "linear (vignette_before_response)");
+    if (!lin) {
+      return tl::unexpected(lin.error());
+    }
+    linear_ = *lin;
+  }
   stats_ = CalibratorStats{};
   frames_since_estimate_ = 0;
   return ok();
@@ -102,6 +114,7 @@ void OnlineCalibrator::setExposureLogCapacity(std::size_t n) {
 void OnlineCalibrator::load(const CalibrationModel& model) {
   model_ = model;
   model_.has_estimate = true;
+  vignette_only_ = false;
   state_ = CalibrationState::Rechecking;
   validator_.reset();
 }
@@ -199,7 +212,8 @@ bool OnlineCalibrator::estimate() {
   // Response and vignette alternate: each response fit corrects its samples' small radial motion
   // with the latest vignette, each vignette fit uses the latest response.
   ResponseEstimationOptions ro = config_.response;
-  ro.vignette = model_.has_estimate ? model_.vignette : VignetteModel{};
+  // (A vignette-only estimate is an attenuation of raw values, not of g: not used here.)
+  ro.vignette = model_.has_estimate && !vignette_only_ ? model_.vignette : VignetteModel{};
   VignetteModel vignette = ro.vignette;
   std::optional<ResponseFit> best;
   for (int round = 0; round < std::max(config_.estimate_rounds, 1); ++round) {
@@ -210,7 +224,7 @@ bool OnlineCalibrator::estimate() {
       ++stats_.estimate_failures;
       stats_.last_error = fit.error().message;
       if (!best) {
-        return false;
+        return round == 0 && estimateVignetteOnly();
       }
       break;
     }
@@ -228,10 +242,34 @@ bool OnlineCalibrator::estimate() {
   }
   model_.response = best->response;
   model_.vignette = vignette;
+  vignette_only_ = false;
   model_.model = best->model;
   model_.coefficients = best->coefficients;
   model_.has_estimate = true;
   ++stats_.estimates;
+  return true;
+}
+
+bool OnlineCalibrator::estimateVignetteOnly() {
+  // Only while not one response pair was stored (no exposure change seen: a stream whose
+  // exposure changes waits for its response fit instead, measured in docs/DIRECT.md), and not
+  // on chained exposure estimates (there the prior response fixes the ratios' scale, header).
+  if (!config_.vignette_before_response || !config_.estimate_vignette ||
+      stats_.exposure_estimated || !response_store_.sets.empty()) {
+    return false;
+  }
+  auto v = estimateVignette(vignette_store_.sets, linear_, config_.vignette);
+  if (!v) {
+    ++stats_.estimate_failures;
+    stats_.last_error = v.error().message;
+    return false;
+  }
+  model_.response = linear_;
+  model_.vignette = v->model;
+  vignette_only_ = true;
+  model_.has_estimate = true;
+  ++stats_.estimates;
+  ++stats_.vignette_only_estimates;
   return true;
 }
 

@@ -94,6 +94,16 @@ struct CalibratorConfig {
   // seed 2, validation at frame 95 on 2 response pairs froze a vignette 4.4 % off).
   std::size_t min_sets_to_validate = 24;
   bool estimate_vignette = true;
+  // While no response pair has been stored (no exposure change yet: a fixed exposure, or an
+  // auto-exposure that barely moves), fit the vignette alone on the raw values (a linear
+  // response, M1 / W(R1) = M2 / W(R2)) and publish that: a linear LUT and 1/W. At a fixed
+  // exposure the response does not affect brightness constancy, the vignette does, and W is
+  // the attenuation in the domain the tables then correct (exact when the response is a power
+  // law, W = V^(1/gamma)). Measured on `const` (docs/DIRECT.md), the built-in prior response
+  // in its place was worse than no correction. Such an estimate never validates (validation
+  // needs response pairs) and the first response fit replaces it. Not used when exposure
+  // ratios are chained estimates (no metadata): there the prior response fixes their scale.
+  bool vignette_before_response = true;
   // Response model Emor: fit the forward EMoR model (emor.txt, see estimateForwardEmorResponse)
   // instead of the inverse basis given to configure(). Path "" = <shared data>/emor/emor.txt;
   // when it cannot be read the inverse fit is used.
@@ -127,12 +137,13 @@ struct CalibratorStats {
   std::uint64_t response_pairs = 0;  // frame pairs stored for the response fit
   std::uint64_t vignette_pairs = 0;
   std::uint64_t validation_pairs = 0;
-  std::uint64_t estimates = 0;              // successful (re-)estimations
-  std::uint64_t estimate_failures = 0;      // estimator errors (too few samples, ...)
-  std::uint64_t reopened = 0;               // times a validated / loaded calibration failed
-  std::int64_t validated_at_frame = -1;     // sequence number of the first validation
-  std::uint64_t validated_frames_used = 0;  // frames seen when validated
-  double last_validation_error = -1.0;      // |k^/k - 1| of the last checked pair
+  std::uint64_t estimates = 0;                // successful (re-)estimations
+  std::uint64_t estimate_failures = 0;        // estimator errors (too few samples, ...)
+  std::uint64_t vignette_only_estimates = 0;  // of `estimates`: vignette_before_response ones
+  std::uint64_t reopened = 0;                 // times a validated / loaded calibration failed
+  std::int64_t validated_at_frame = -1;       // sequence number of the first validation
+  std::uint64_t validated_frames_used = 0;    // frames seen when validated
+  double last_validation_error = -1.0;        // |k^/k - 1| of the last checked pair
   double median_validation_error = -1.0;
   bool exposure_estimated = false;      // some pairs had no metadata: ratios were estimated
   CorrespondenceStats correspondences;  // summed over all pairs
@@ -168,6 +179,8 @@ class OnlineCalibrator {
 
   [[nodiscard]] CalibrationState state() const { return state_; }
   [[nodiscard]] const CalibrationModel& model() const { return model_; }
+  // The model is a vignette_before_response estimate (linear response, not estimated).
+  [[nodiscard]] bool vignetteOnly() const { return vignette_only_; }
   [[nodiscard]] const CalibratorStats& stats() const { return stats_; }
   [[nodiscard]] const CalibratorConfig& config() const { return config_; }
   [[nodiscard]] std::span<const ExposureRecord> exposures() const { return exposures_; }
@@ -208,6 +221,7 @@ class OnlineCalibrator {
   int farPartner(const HistoryEntry& cur);
   bool estimate();
   [[nodiscard]] bool enoughSetsToValidate() const;
+  bool estimateVignetteOnly();  // vignette_before_response; true: model_ changed
   void reopen();
 
   CalibratorConfig config_;
@@ -215,6 +229,8 @@ class OnlineCalibrator {
   std::optional<EmorModel> forward_;
   CalibrationState state_ = CalibrationState::Estimating;
   CalibrationModel model_;
+  Response linear_ = Response::builtin();  // the identity curve, set by configure()
+  bool vignette_only_ = false;             // model_ is a vignette_before_response estimate
   CalibratorStats stats_;
   Validator validator_;
 

@@ -4,6 +4,7 @@
 // the estimator measured when this test was written (docs/CALIBRATION.md), so a regression of the
 // correspondences (sub-pixel refinement) or of the response model (forward EMoR) fails it.
 #include <cstdio>
+#include <functional>
 #include <optional>
 #include <string>
 
@@ -24,9 +25,12 @@ struct E2eResult {
   std::int64_t validated_at = -1;
 };
 
-E2eResult runSequence(std::uint64_t seed, int frames) {
+using Check = std::function<void(const OnlineCalibrator&, const sim::Simulator&)>;
+
+E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "autoexp",
+                      const Check& check = {}) {
   E2eResult out;
-  auto cfg = sim::presetConfig("autoexp", seed);
+  auto cfg = sim::presetConfig(preset, seed);
   EXPECT_TRUE(cfg);
   cfg->frames = frames;
   cfg->width = 320;
@@ -80,6 +84,9 @@ E2eResult runSequence(std::uint64_t seed, int frames) {
               static_cast<unsigned long long>(seed), out.response_pct, out.vignette_pct,
               toString(cal.state()), static_cast<long long>(out.validated_at),
               static_cast<unsigned long long>(cal.stats().estimates));
+  if (check) {
+    check(cal, s);
+  }
   return out;
 }
 
@@ -89,6 +96,43 @@ TEST(OnlineCalibrationAccuracy, AutoExposureSequenceAgainstTruth) {
   // within the 360 frames (before it: 5.5 %, 4.75 %; before the LK refinement ~20 %).
   EXPECT_LE(r.response_pct, 5.5);
   EXPECT_LE(r.vignette_pct, 3.5);
+}
+
+// At a fixed exposure no response pair exists (k = 1 everywhere), so the response is not
+// observable; CalibratorConfig::vignette_before_response fits the vignette alone on the raw
+// values. What that should find is the attenuation in the raw domain, W(x) = f(V(x) z) / f(z)
+// (exact for a power-law f; measured here at a mid-grey z with f(z) = 100). Every estimate is
+// vignette-only, the published response is linear, nothing validates, and W is far closer to
+// the raw-domain truth than no correction (W = 1) is.
+TEST(OnlineCalibrationAccuracy, FixedExposureFitsTheVignetteAloneOnRawValues) {
+  runSequence(1, 240, "const", [](const OnlineCalibrator& cal, const sim::Simulator& s) {
+    const CalibratorStats& st = cal.stats();
+    EXPECT_GT(st.estimates, 0U);
+    EXPECT_EQ(st.vignette_only_estimates, st.estimates);
+    EXPECT_EQ(cal.state(), CalibrationState::Estimating);
+    for (std::size_t m = 0; m < 256; ++m) {
+      EXPECT_NEAR(cal.model().response.inverseTable()[m], static_cast<float>(m) / 255.0F, 1e-6F);
+    }
+    const int w = s.config().width;
+    const int h = s.config().height;
+    const float z = s.response().inverse(100.0F);
+    const ImageF32 vt = vignetteImage(s.vignette(), w, h);
+    ImageF32 raw_truth(w, h);
+    ImageF32 none(w, h);
+    for (std::size_t i = 0; i < vt.pixelCount(); ++i) {
+      raw_truth.data()[i] = s.response().forward(vt.data()[i] * z) / 100.0F;
+      none.data()[i] = 1.0F;
+    }
+    const ImageF32 ve = vignetteImage(cal.model().vignette, w, h);
+    auto fitted = eval::vignetteRmsePct(ve.view(), raw_truth.view());
+    auto uncorrected = eval::vignetteRmsePct(none.view(), raw_truth.view());
+    ASSERT_TRUE(fitted && uncorrected);
+    std::printf(
+        "fixed exposure: %llu vignette-only estimates, W vs raw-domain truth %.2f %% "
+        "(no correction %.2f %%)\n",
+        static_cast<unsigned long long>(st.estimates), *fitted, *uncorrected);
+    EXPECT_LT(*fitted, 0.5 * *uncorrected);
+  });
 }
 
 }  // namespace
