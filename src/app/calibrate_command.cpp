@@ -63,7 +63,8 @@ Result<Pass> runPass(io::Dataset& ds, const AppConfig& cfg,
   }
   Pass pass;
   pass.cal = std::make_unique<pipeline::InlineCalibration>();
-  pipeline::InlineCalibrationConfig icc = inlineCalibrationConfig(cfg, ds.width(), ds.height(), true);
+  pipeline::InlineCalibrationConfig icc =
+      inlineCalibrationConfig(cfg, ds.width(), ds.height(), true);
   // The files are a camera calibration: a vignette-only estimate (a linear "response" standing
   // in for an unobserved one, to correct a live fixed-exposure stream) is not one.
   icc.calibrator.vignette_before_response = false;
