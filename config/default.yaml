@@ -40,8 +40,8 @@ photometric:
   response_model: auto    # auto: emor when emor/invemor.txt is found (LUMASLAM_DATA_DIR), else
                           # quadratic (the paper's closed form); emor; quadratic
   emor_coefficients: 5    # EMoR basis functions (1..25)
-  vignette_before_response: true  # while no exposure change allows a response fit, fit and
-                          # publish the vignette alone (through the prior response)
+  vignette_before_response: true  # while no exposure change allows a response fit, fit the
+                          # vignette alone on raw values and publish it with a linear LUT
   validation_threshold: 0.01  # a pair is good when its re-predicted exposure ratio is within 1 %
   validation_pairs: 30    # good pairs in a row that freeze and bake the calibration
   failure_median: 0.03    # median error over the recent pairs that re-opens a frozen calibration

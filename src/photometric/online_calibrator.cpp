@@ -90,17 +90,6 @@ Result<void> OnlineCalibrator::configure(const CalibratorConfig& config,
   model_ = CalibrationModel{};
   model_.response = Response::builtin();
   vignette_only_ = false;
-  {
-    std::array<float, 256> g{};
-    for (std::size_t m = 0; m < g.size(); ++m) {
-      g[m] = static_cast<float>(m) / 255.0F;
-    }
-    auto lin = Response::fromInverse(g, "linear (vignette_before_response)");
-    if (!lin) {
-      return tl::unexpected(lin.error());
-    }
-    linear_ = *lin;
-  }
   stats_ = CalibratorStats{};
   frames_since_estimate_ = 0;
   return ok();

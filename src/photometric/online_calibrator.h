@@ -229,8 +229,8 @@ class OnlineCalibrator {
   std::optional<EmorModel> forward_;
   CalibrationState state_ = CalibrationState::Estimating;
   CalibrationModel model_;
-  Response linear_ = Response::builtin();  // the identity curve, set by configure()
-  bool vignette_only_ = false;             // model_ is a vignette_before_response estimate
+  Response linear_;             // the identity (linear camera), for vignette-only estimates
+  bool vignette_only_ = false;  // model_ is a vignette_before_response estimate
   CalibratorStats stats_;
   Validator validator_;
 
