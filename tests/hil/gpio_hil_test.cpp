@@ -297,14 +297,24 @@ TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
   EXPECT_EQ(s.ring_drops, 0U);
   ASSERT_FALSE(frames.empty());
   // The pulses keep an absolute cadence: each lies near t0 + k x 50 ms (a late wake-up delays
-  // one pulse, never the ones after it).
-  std::vector<double> phase_ms;
+  // one pulse, never the ones after it). The phase of each pulse (signed, in a 50 ms period) is
+  // taken against the pulses' median phase, not against the first pulse: a late first pulse
+  // (3.7 ms under emulation in one .ci/run) would otherwise offset all the others by as much.
+  const auto wrap = [](double ms) { return ms - 50.0 * std::round(ms / 50.0); };
+  std::vector<double> signed_ms;
   for (std::size_t i = 0; i < frames.size(); ++i) {
     EXPECT_TRUE(frames[i].has(pipeline::FlagTriggerPresent)) << "frame " << i;
     EXPECT_LE(frames[i].t_trigger_ns, frames[i].t_sensor_ns) << "frame " << i;
     const double since = static_cast<double>(frames[i].t_trigger_ns - frames[0].t_trigger_ns);
-    const double periods = since / (50.0 * kMs);
-    phase_ms.push_back(std::abs(periods - std::round(periods)) * 50.0);
+    signed_ms.push_back(wrap(since / kMs));
+  }
+  std::vector<double> sorted = signed_ms;
+  std::sort(sorted.begin(), sorted.end());
+  const double median_ms = sorted[sorted.size() / 2];
+  std::vector<double> phase_ms;
+  phase_ms.reserve(signed_ms.size());
+  for (const double d : signed_ms) {
+    phase_ms.push_back(std::abs(wrap(d - median_ms)));
   }
   std::sort(phase_ms.begin(), phase_ms.end());
   std::printf("trigger cadence: phase error p50 %.2f ms, max %.2f ms\n",
