@@ -169,6 +169,7 @@ json calibrationJson(const ph::OnlineCalibrator& cal, int width, int height) {
         {"reopened", s.reopened}}},
       {"frames", s.frames},
       {"response_pairs", s.response_pairs},
+      {"response_pairs_order_rejected", s.response_pairs_order_rejected},
       {"vignette_pairs", s.vignette_pairs},
       {"estimates", s.estimates},
       {"estimate_failures", s.estimate_failures},

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <sstream>
 
@@ -131,6 +132,137 @@ Result<StackSamples> sampleExposureStack(std::span<const ImageView<const std::ui
     out.sets.push_back(set);
   }
   return out;
+}
+
+Result<ExposureRun> consistentExposureRun(std::span<const ImageView<const std::uint8_t>> images,
+                                          std::span<const double> exposures,
+                                          const StackSamplingOptions& sampling,
+                                          const ResponseEstimationOptions& response) {
+  StackSamplingOptions adjacent = sampling;
+  adjacent.max_step = 1;
+  auto samples = sampleExposureStack(images, exposures, adjacent);
+  if (!samples) {
+    return tl::unexpected(samples.error());
+  }
+  ExposureRun run;
+  run.order.resize(images.size());
+  std::iota(run.order.begin(), run.order.end(), 0);
+  std::sort(run.order.begin(), run.order.end(),
+            [&](std::size_t a, std::size_t b) { return exposures[a] < exposures[b]; });
+  // With max_step 1 the sets are the adjacent pairs of `order`, in that order.
+  std::size_t best_begin = 0;
+  std::size_t best_len = 1;  // in images
+  std::size_t begin = 0;
+  for (std::size_t s = 0; s < samples->sets.size(); ++s) {
+    const PairSet& set = samples->sets[s];
+    run.step_scores.push_back(orderAgreement(set, response).score());
+    run.step_passes.push_back(usableResponseSet(set, response));
+    if (!run.step_passes.back()) {
+      begin = s + 1;
+    } else if (s + 2 - begin > best_len) {
+      best_begin = begin;
+      best_len = s + 2 - begin;
+    }
+  }
+  run.images.assign(run.order.begin() + static_cast<std::ptrdiff_t>(best_begin),
+                    run.order.begin() + static_cast<std::ptrdiff_t>(best_begin + best_len));
+  return run;
+}
+
+namespace {
+
+// log of the irradiance ratio image b shows over image a under `response`: the median over the
+// sampled pixels unclipped in both (NaN when fewer than 30: no evidence, the step is kept).
+double shownLogRatio(const ImageView<const std::uint8_t>& a, const ImageView<const std::uint8_t>& b,
+                     const Response& response, const StackSamplingOptions& o,
+                     std::vector<double>& scratch) {
+  scratch.clear();
+  std::uint64_t state = o.seed;
+  const auto& g = response.inverseTable();
+  for (std::size_t p = 0; p < o.pixels; ++p) {
+    int x = 0;
+    int y = 0;
+    drawPixel(state, a.width(), a.height(), x, y);
+    const int m1 = a(x, y);
+    const int m2 = b(x, y);
+    if (m1 <= o.black_level || m1 >= o.saturation_level || m2 <= o.black_level ||
+        m2 >= o.saturation_level) {
+      continue;
+    }
+    const auto g1 = static_cast<double>(g[static_cast<std::size_t>(m1)]);
+    const auto g2 = static_cast<double>(g[static_cast<std::size_t>(m2)]);
+    if (g1 > 0.0 && g2 > 0.0) {
+      scratch.push_back(std::log(g2 / g1));
+    }
+  }
+  if (scratch.size() < 30) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  const auto mid = scratch.begin() + static_cast<std::ptrdiff_t>(scratch.size() / 2);
+  std::nth_element(scratch.begin(), mid, scratch.end());
+  return *mid;
+}
+
+}  // namespace
+
+Result<StackFit> fitExposureStack(std::span<const ImageView<const std::uint8_t>> images,
+                                  std::span<const double> exposures, const EmorModel& model,
+                                  const StackFitOptions& options) {
+  auto run = consistentExposureRun(images, exposures, options.sampling, options.response);
+  if (!run) {
+    return tl::unexpected(run.error());
+  }
+  StackFit out;
+  out.run = std::move(*run);
+  out.images = out.run.images;
+  std::vector<double> scratch;
+  for (;;) {
+    if (out.images.size() < std::max<std::size_t>(options.min_images, 2)) {
+      return inputError(fmt::format(
+          "exposure stack: only {} consistently exposed images (need {}): the listed exposures "
+          "do not match the pictures",
+          out.images.size(), options.min_images));
+    }
+    std::vector<ImageView<const std::uint8_t>> views;
+    std::vector<double> e;
+    for (const std::size_t i : out.images) {
+      views.push_back(images[i]);
+      e.push_back(exposures[i]);
+    }
+    auto samples = sampleExposureStack(views, e, options.sampling);
+    if (!samples) {
+      return tl::unexpected(samples.error());
+    }
+    auto fit = estimateForwardEmorResponse(samples->sets, model, options.response);
+    if (!fit) {
+      return tl::unexpected(fit.error());
+    }
+    out.fit = std::move(*fit);
+    out.step_log_errors.clear();
+    std::size_t worst = 0;
+    double worst_abs = 0.0;
+    for (std::size_t s = 0; s + 1 < views.size(); ++s) {
+      const double shown =
+          shownLogRatio(views[s], views[s + 1], out.fit.response, options.sampling, scratch);
+      const double err = std::isfinite(shown) ? shown - std::log(e[s + 1] / e[s]) : 0.0;
+      out.step_log_errors.push_back(err);
+      if (std::abs(err) > worst_abs) {
+        worst_abs = std::abs(err);
+        worst = s;
+      }
+    }
+    if (worst_abs <= options.max_step_log_error) {
+      return out;
+    }
+    // Cut between images worst and worst + 1; keep the longer side (the lower on a tie).
+    const auto cut = static_cast<std::ptrdiff_t>(worst + 1);
+    if (worst + 1 >= out.images.size() - (worst + 1)) {
+      out.images.erase(out.images.begin() + cut, out.images.end());
+    } else {
+      out.images.erase(out.images.begin(), out.images.begin() + cut);
+    }
+    ++out.cuts;
+  }
 }
 
 Result<ConsistencyScore> responseConsistency(std::span<const ImageView<const std::uint8_t>> images,

@@ -18,6 +18,7 @@
 #include "core/error.h"
 #include "core/image.h"
 #include "photometric/response.h"
+#include "photometric/response_estimation.h"
 #include "photometric/samples.h"
 
 namespace lumaslam::photometric {
@@ -48,6 +49,47 @@ struct StackSamples {
 Result<StackSamples> sampleExposureStack(std::span<const ImageView<const std::uint8_t>> images,
                                          std::span<const double> exposures,
                                          const StackSamplingOptions& options = {});
+
+// Real stacks can hold images whose exposure did not take effect (desktop, street and
+// living_room1 in ../shared/data/hdr: 3-4 consecutive images of the same brightness, listed
+// 2x apart, the camera at a shutter or auto-ISO limit). No response makes such labels
+// consistent, and a fit on them is pulled towards g(M) = k g(M). This finds, in exposure
+// order, the longest run of images whose every adjacent pair passes the estimator's sign test
+// (orderAgreement / usableResponseSet with `response`'s thresholds, on the same sampled pixels
+// as sampleExposureStack with max_step 1): each image of the run is brighter than the last.
+struct ExposureRun {
+  std::vector<std::size_t> order;   // the whole stack's indices, by increasing exposure
+  std::vector<double> step_scores;  // score() of each adjacent pair of `order`
+  std::vector<bool> step_passes;    // the sign test's verdict on each of them
+  std::vector<std::size_t> images;  // the run: indices into the input, increasing exposure
+};
+Result<ExposureRun> consistentExposureRun(std::span<const ImageView<const std::uint8_t>> images,
+                                          std::span<const double> exposures,
+                                          const StackSamplingOptions& sampling = {},
+                                          const ResponseEstimationOptions& response = {});
+
+// The sign test cannot see an exposure that changed, but not by the listed factor (the image
+// next to such a plateau). fitExposureStack closes that gap with the fitted response: for each
+// adjacent step of the run, the ratio the images show, exp(median of log(g(M_j) / g(M_i))) over
+// the sampled pixels unclipped in both, is compared with the listed e_j / e_i; while a step is
+// off by more than max_step_log_error, the run is cut at the worst step (the longer side kept)
+// and the response refitted (forward EMoR, the calibrator's default).
+struct StackFitOptions {
+  StackSamplingOptions sampling;
+  ResponseEstimationOptions response;
+  double max_step_log_error = 0.15;  // |log(shown / listed)|, ~16 %
+  std::size_t min_images = 3;        // a shorter run is an error
+};
+struct StackFit {
+  ExposureRun run;                      // after the sign test (run.images: before any cut)
+  std::vector<std::size_t> images;      // the images the response was finally fitted on
+  std::vector<double> step_log_errors;  // log(shown / listed) of each adjacent step of `images`
+  std::size_t cuts = 0;                 // steps cut for their ratio
+  ResponseFit fit;
+};
+Result<StackFit> fitExposureStack(std::span<const ImageView<const std::uint8_t>> images,
+                                  std::span<const double> exposures, const EmorModel& model,
+                                  const StackFitOptions& options = {});
 
 struct ConsistencyOptions {
   std::size_t pixels = 20000;

@@ -204,6 +204,7 @@ bool OnlineCalibrator::estimate() {
   // (A vignette-only estimate is an attenuation of raw values, not of g: not used here.)
   ro.vignette = model_.has_estimate && !vignette_only_ ? model_.vignette : VignetteModel{};
   VignetteModel vignette = ro.vignette;
+  stats_.response_pairs_order_rejected = countOrderRejectedSets(response_store_.sets, ro);
   std::optional<ResponseFit> best;
   for (int round = 0; round < std::max(config_.estimate_rounds, 1); ++round) {
     ro.vignette = vignette;

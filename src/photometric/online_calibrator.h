@@ -135,6 +135,9 @@ struct CalibrationModel {
 struct CalibratorStats {
   std::uint64_t frames = 0;
   std::uint64_t response_pairs = 0;  // frame pairs stored for the response fit
+  // Of the pairs stored at the last response fit: dropped by its sign test (metadata that
+  // contradicts the pictures; ResponseEstimationOptions::min_order_agreement).
+  std::uint64_t response_pairs_order_rejected = 0;
   std::uint64_t vignette_pairs = 0;
   std::uint64_t validation_pairs = 0;
   std::uint64_t estimates = 0;                // successful (re-)estimations

@@ -37,7 +37,7 @@ std::vector<Sample> collectSamples(std::span<const PairSet> sets,
   std::vector<Sample> out;
   out.reserve(countResponseSamples(sets, o));
   for (const PairSet& set : sets) {
-    if (!usableRatio(set.k, o)) {
+    if (!usableResponseSet(set, o)) {
       continue;
     }
     for (const PixelPair& p : set.pairs) {
@@ -60,9 +60,10 @@ Result<std::vector<Sample>> checkedSamples(std::span<const PairSet> sets,
   if (samples.size() < std::max<std::size_t>(o.min_samples, 1)) {
     return inputError(fmt::format(
         "response estimation: {} usable samples (need {}): no pairs with k <= {} or k >= {}, "
-        "radial displacement <= {} and unsaturated values",
+        "radial displacement <= {} and unsaturated values ({} pairs dropped by the sign test: "
+        "their pictures contradict k)",
         samples.size(), o.min_samples, o.max_ratio_below_one, o.min_ratio_above_one,
-        o.max_radial_displacement));
+        o.max_radial_displacement, countOrderRejectedSets(sets, o)));
   }
   return samples;
 }
@@ -108,11 +109,51 @@ double slopeAt(const std::vector<double>& f, double x) {
 
 }  // namespace
 
+OrderAgreement orderAgreement(const PairSet& set, const ResponseEstimationOptions& options) {
+  OrderAgreement a;
+  const bool brighter_first = set.k > 1.0;
+  for (const PixelPair& p : set.pairs) {
+    if (p.m1 < options.min_value || p.m1 > options.max_value || p.m2 < options.min_value ||
+        p.m2 > options.max_value) {
+      continue;
+    }
+    if (p.m1 == p.m2) {
+      ++a.ties;
+    } else if ((p.m1 > p.m2) == brighter_first) {
+      ++a.agree;
+    } else {
+      ++a.contra;
+    }
+  }
+  return a;
+}
+
+bool usableResponseSet(const PairSet& set, const ResponseEstimationOptions& options) {
+  if (!usableRatio(set.k, options)) {
+    return false;
+  }
+  if (options.min_order_agreement < 0.0) {
+    return true;
+  }
+  const OrderAgreement a = orderAgreement(set, options);
+  return a.agree + a.contra >= options.min_decisive_samples &&
+         a.score() >= options.min_order_agreement;
+}
+
+std::size_t countOrderRejectedSets(std::span<const PairSet> sets,
+                                   const ResponseEstimationOptions& options) {
+  std::size_t n = 0;
+  for (const PairSet& set : sets) {
+    n += usableRatio(set.k, options) && !usableResponseSet(set, options) ? 1 : 0;
+  }
+  return n;
+}
+
 std::size_t countResponseSamples(std::span<const PairSet> sets,
                                  const ResponseEstimationOptions& options) {
   std::size_t n = 0;
   for (const PairSet& set : sets) {
-    if (!usableRatio(set.k, options)) {
+    if (!usableResponseSet(set, options)) {
       continue;
     }
     for (const PixelPair& p : set.pairs) {

@@ -53,7 +53,13 @@ struct ResponseEstimationOptions {
   float min_value = 3.0F;                 // samples with M1 or M2 outside [min, max] are dropped
   float max_value = 252.0F;               //   (black / saturated)
   float order_margin = 3.0F;  // drop samples with k > 1 but M1 < M2 - margin (and vice versa)
-  double huber_k = 1.345;     // Huber threshold in robust sigmas (MAD)
+  // A whole pair is dropped when its samples do not say that the brighter-exposed frame is
+  // the brighter one (orderAgreement below): metadata that does not match its picture (an
+  // exposure applied a frame late, a camera at its shutter limit) is no pair at all, and its
+  // samples would pull g towards g(M) = k g(M). Negative: off.
+  double min_order_agreement = 0.5;
+  std::size_t min_decisive_samples = 20;  // fewer -> the pair is dropped too (mostly ties)
+  double huber_k = 1.345;                 // Huber threshold in robust sigmas (MAD)
   int irls_iterations = 12;
   double ridge = 1e-6;            // EMoR: weight of |c|^2 relative to the mean data term
   double min_slope = 0.005;       // g' >= min_slope (g' of the identity is 1)
@@ -75,7 +81,31 @@ struct ResponseFit {
   double rms_residual = 0.0;  // final weighted residual (in the chosen form)
 };
 
-// Samples (from pairs with a usable k) that qualify for the response fit.
+// The sign test behind min_order_agreement, response-free (g only has to be increasing): over
+// the samples inside [min_value, max_value], `agree` counts those strictly ordered as k says
+// (k > 1: M1 > M2), `contra` the opposite, `ties` the equal ones; score = (agree - contra) /
+// (agree + contra), 1 for a consistent pair, ~0 for two frames of the same exposure, < 0 for
+// swapped exposures.
+struct OrderAgreement {
+  std::size_t agree = 0;
+  std::size_t contra = 0;
+  std::size_t ties = 0;
+  [[nodiscard]] double score() const {
+    const std::size_t d = agree + contra;
+    return d == 0 ? 0.0
+                  : (static_cast<double>(agree) - static_cast<double>(contra)) /
+                        static_cast<double>(d);
+  }
+};
+OrderAgreement orderAgreement(const PairSet& set, const ResponseEstimationOptions& options = {});
+// usable k and (min_order_agreement < 0, or at least min_decisive_samples decisive samples
+// with score() >= min_order_agreement).
+bool usableResponseSet(const PairSet& set, const ResponseEstimationOptions& options = {});
+// Pairs with a usable k that the sign test drops.
+std::size_t countOrderRejectedSets(std::span<const PairSet> sets,
+                                   const ResponseEstimationOptions& options = {});
+
+// Samples (from pairs with a usable k that pass the sign test) that qualify for the fit.
 std::size_t countResponseSamples(std::span<const PairSet> sets,
                                  const ResponseEstimationOptions& options = {});
 

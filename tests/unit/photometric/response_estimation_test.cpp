@@ -196,9 +196,65 @@ TEST_F(ResponseEstimation, RobustToOutliersAndStaysMonotone) {
   }
 }
 
+// Metadata that does not match its pictures (an exposure that did not take effect, or was
+// applied a frame late): 8 of 48 pairs are two frames of one exposure labelled k = 2 or 1/2,
+// and 4 have k and 1/k swapped. The sign test drops exactly those 12; without it the fit is
+// pulled towards g(M) = k g(M) (the forward fit's robust loss absorbs part of it here; on the
+// HDR stacks, where whole runs of images are mislabelled, it does not).
+TEST_F(ResponseEstimation, PairsWhoseMetadataContradictsThePicturesAreDropped) {
+  const auto truths = test::randomEmorResponses(emor_, 3, 31);
+  for (std::size_t t = 0; t < truths.size(); ++t) {
+    SyntheticOptions o;
+    o.seed = 600 + t;
+    o.sets = 36;
+    const auto good = makePairs(truths[t], VignetteModel{}, o);
+    SyntheticOptions same = o;
+    same.sets = 8;
+    same.min_log_ratio = 0.0;
+    same.max_log_ratio = 0.0;
+    same.seed = 700 + t;
+    const auto flat = makePairs(truths[t], VignetteModel{}, same);
+    SyntheticOptions swapped = o;
+    swapped.sets = 4;
+    swapped.seed = 800 + t;
+    const auto swap = makePairs(truths[t], VignetteModel{}, swapped);
+    std::vector<PairSet> sets = good.sets;
+    for (std::size_t s = 0; s < flat.sets.size(); ++s) {
+      PairSet bad = flat.sets[s];
+      bad.k = s % 2 == 0 ? 2.0 : 0.5;
+      sets.push_back(bad);
+    }
+    for (const PairSet& s : swap.sets) {
+      PairSet bad = s;
+      bad.k = 1.0 / s.k;
+      EXPECT_LT(orderAgreement(bad).score(), -0.5);
+      sets.push_back(bad);
+    }
+    EXPECT_EQ(countOrderRejectedSets(good.sets), 0U) << "truth " << t;
+    EXPECT_EQ(countOrderRejectedSets(sets), 12U) << "truth " << t;
+    ResponseEstimationOptions off;
+    off.min_order_agreement = -1.0;
+    EXPECT_EQ(countOrderRejectedSets(sets, off), 0U);
+    auto clean = estimateForwardEmorResponse(good.sets, emor_);
+    auto tested = estimateForwardEmorResponse(sets, emor_);
+    auto unguarded = estimateForwardEmorResponse(sets, emor_, off);
+    ASSERT_TRUE(clean && tested && unguarded);
+    const double e_clean = responseRmse(clean->response, truths[t]);
+    const double e_tested = responseRmse(tested->response, truths[t]);
+    const double e_unguarded = responseRmse(unguarded->response, truths[t]);
+    std::printf(
+        "truth %zu: response RMSE clean %.2f %%, with 12 bad pairs %.2f %% (sign test) / "
+        "%.2f %% (none)\n",
+        t, 100.0 * e_clean, 100.0 * e_tested, 100.0 * e_unguarded);
+    EXPECT_DOUBLE_EQ(e_tested, e_clean);    // the same samples reach the fit
+    EXPECT_GT(e_unguarded, 2.0 * e_clean);  // the robust loss alone absorbs only part of it
+  }
+}
+
 TEST_F(ResponseEstimation, AdversarialInputGivesMonotoneCurves) {
   // Pure garbage (random pairs), few samples, and a narrow band of values: whatever the fit
-  // makes of it, the curve is a valid, strictly increasing response.
+  // makes of it, the curve is a valid, strictly increasing response. (The sign test is off
+  // here so that the fit sees the garbage; by default it drops those pairs: asserted below.)
   sim::Rng rng(9);
   std::vector<PixelPair> garbage(300);
   for (auto& p : garbage) {
@@ -216,6 +272,14 @@ TEST_F(ResponseEstimation, AdversarialInputGivesMonotoneCurves) {
         ResponseEstimationOptions opt;
         opt.model = model;
         opt.residual = form;
+        if (pairs == &garbage) {
+          auto refused = estimateResponse(sets, opt, &inv_);
+          ASSERT_FALSE(refused);
+          EXPECT_NE(refused.error().message.find("2 pairs dropped by the sign test"),
+                    std::string::npos)
+              << refused.error().message;
+          opt.min_order_agreement = -1.0;
+        }
         auto fit = estimateResponse(sets, opt, &inv_);
         ASSERT_TRUE(fit) << fit.error().message;
         EXPECT_TRUE(test::strictlyIncreasing(fit->response));
