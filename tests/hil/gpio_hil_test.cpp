@@ -150,9 +150,11 @@ TEST(GpioHil, StrobeEdgesCarryKernelMonotonicTimestamps) {
   ASSERT_TRUE(in) << in.error().message;
   constexpr int kEdges = 10;
   std::vector<std::int64_t> written;
+  std::vector<std::int64_t> returned;
   for (int i = 0; i < kEdges; ++i) {
     written.push_back(monotonicNs());
     ASSERT_TRUE(simPull(1, true));
+    returned.push_back(monotonicNs());
     std::this_thread::sleep_for(std::chrono::milliseconds(15));
     ASSERT_TRUE(simPull(1, false));
     std::this_thread::sleep_for(std::chrono::milliseconds(15));
@@ -170,10 +172,10 @@ TEST(GpioHil, StrobeEdgesCarryKernelMonotonicTimestamps) {
   ASSERT_EQ(got.size(), static_cast<std::size_t>(kEdges)) << "rising edges only, none lost";
   for (int i = 0; i < kEdges; ++i) {
     EXPECT_TRUE(got[i].rising);
-    // Stamped by the kernel between our write and 10 ms later, on our clock.
-    const std::int64_t d = got[i].t_ns - written[i];
-    EXPECT_GE(d, 0) << "edge " << i;
-    EXPECT_LT(d, 10 * kMs) << "edge " << i;
+    // Stamped by the kernel while our write was in progress, on our clock (bracketed by clock
+    // readings before and after it: exact whatever the load, unlike a fixed latency bound).
+    EXPECT_GE(got[i].t_ns, written[i]) << "edge " << i;
+    EXPECT_LE(got[i].t_ns, returned[i]) << "edge " << i;
   }
 }
 
@@ -190,14 +192,22 @@ class PinWatchingCamera final : public pipeline::FrameSource {
     watcher_ = std::thread([this] {
       int last = 0;
       std::int64_t rose = 0;
+      std::int64_t prev = 0;
       while (!stop_.load()) {
         const int v = simValue(0);
+        const std::int64_t now = monotonicNs();  // after the read: never before the edge
+        // An edge seen now happened since the previous poll: that is how late its stamp can be.
+        const std::int64_t uncertainty = prev > 0 ? now - prev : 0;
+        if (v != last && uncertainty > max_gap_.load()) {
+          max_gap_.store(uncertainty);
+        }
+        prev = now;
         if (v == 1 && last == 0) {
-          rose = monotonicNs();
+          rose = now;
           stamps_[(seen_.load() % kRing)] = rose;
           seen_.fetch_add(1);
         } else if (v == 0 && last == 1 && seen_.load() > 0) {
-          widths_[(seen_.load() - 1) % kRing].store(monotonicNs() - rose);
+          widths_[(seen_.load() - 1) % kRing].store(now - rose);
         }
         last = v;
         std::this_thread::sleep_for(std::chrono::microseconds(500));
@@ -234,6 +244,9 @@ class PinWatchingCamera final : public pipeline::FrameSource {
   PinWatchingCamera& operator=(PinWatchingCamera&&) = delete;
 
   [[nodiscard]] std::uint64_t risingEdgesSeen() const { return seen_.load(); }
+  // The longest time between the poll that saw an edge (rising or falling) and the poll
+  // before it: how late this camera's stamps and widths can be (a VM starved by its host).
+  [[nodiscard]] std::int64_t maxEdgeUncertaintyNs() const { return max_gap_.load(); }
   // How long the pin stayed high for frame i, as this camera saw it (polling at 0.5 ms).
   [[nodiscard]] std::int64_t highNs(std::uint64_t i) const { return widths_[i % kRing].load(); }
 
@@ -242,87 +255,107 @@ class PinWatchingCamera final : public pipeline::FrameSource {
   std::thread watcher_;
   std::atomic<bool> stop_{false};
   std::atomic<std::uint64_t> seen_{0};
+  std::atomic<std::int64_t> max_gap_{0};
   std::array<std::int64_t, kRing> stamps_{};
   std::array<std::atomic<std::int64_t>, kRing> widths_{};
   std::uint64_t delivered_ = 0;
 };
 
+// The emulated camera (a polling thread of this test, SCHED_OTHER) and the VM itself share a
+// 2-core CI host with TCG emulation: when the host starves the VM, the camera's stamps come
+// late and the timing below is the host's, not ours. Such an attempt shows as an edge the
+// camera saw more than kStarvedNs after its previous poll, and is repeated (at most
+// kAttempts); the assertions are made on the first attempt without one, and if none comes the
+// test fails saying so.
+// Both tests match frames to pulses within +-10 ms; an edge seen 8 ms late is at that edge
+// (seen on an idle host: up to 7.3 ms, rarely).
+constexpr std::int64_t kStarvedNs = 8 * kMs;
+constexpr int kAttempts = 3;
+
 TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
   REQUIRE_GPIO_SIM();
-  PinWatchingCamera camera;
-  TriggerConfig cfg;
-  cfg.mode = TriggerMode::Trigger;
-  cfg.line = byName(kTriggerLine);
-  cfg.rate_hz = 20.0;
-  cfg.pulse_ns = 15 * kMs;  // the camera's exposure in pulse-width mode
-  cfg.match.offset_ns = 0;  // the camera stamps the exposure start
-  cfg.match.window_ns = 10 * kMs;
-  cfg.thread.policy = pipeline::SchedPolicy::Fifo;  // as the service runs it (root in the VM)
-  cfg.thread.priority = 47;
-  auto src = TriggeredSource::open(camera, cfg);
-  ASSERT_TRUE(src) << src.error().message;
-  ASSERT_TRUE((*src)->start());
-  FrameSlot slot;
-  std::vector<pipeline::FrameMeta> frames;
-  const std::int64_t end = monotonicNs() + 3000 * kMs;
-  while (monotonicNs() < end) {
-    auto st = (*src)->next(slot);
-    ASSERT_TRUE(st) << st.error().message;
-    if (*st == SourceStatus::Frame) {
-      frames.push_back(slot.meta);
+  for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+    PinWatchingCamera camera;
+    TriggerConfig cfg;
+    cfg.mode = TriggerMode::Trigger;
+    cfg.line = byName(kTriggerLine);
+    cfg.rate_hz = 20.0;
+    cfg.pulse_ns = 15 * kMs;  // the camera's exposure in pulse-width mode
+    cfg.match.offset_ns = 0;  // the camera stamps the exposure start
+    cfg.match.window_ns = 10 * kMs;
+    cfg.thread.policy = pipeline::SchedPolicy::Fifo;  // as the service runs it (root in the VM)
+    cfg.thread.priority = 47;
+    auto src = TriggeredSource::open(camera, cfg);
+    ASSERT_TRUE(src) << src.error().message;
+    ASSERT_TRUE((*src)->start());
+    FrameSlot slot;
+    std::vector<pipeline::FrameMeta> frames;
+    const std::int64_t end = monotonicNs() + 3000 * kMs;
+    while (monotonicNs() < end) {
+      auto st = (*src)->next(slot);
+      ASSERT_TRUE(st) << st.error().message;
+      if (*st == SourceStatus::Frame) {
+        frames.push_back(slot.meta);
+      }
     }
-  }
-  (*src)->stop();
-  const TriggerStats s = (*src)->stats();
-  std::printf(
-      "trigger: %llu pulses, %llu seen on the pin, %zu frames, %llu matched, "
-      "residual max %.2f ms mean %.2f ms, %llu late\n",
-      static_cast<unsigned long long>(s.pulses),
-      static_cast<unsigned long long>(camera.risingEdgesSeen()), frames.size(),
-      static_cast<unsigned long long>(s.match.matched),
-      static_cast<double>(s.match.max_abs_residual_ns) / 1e6, s.match.mean_residual_ns / 1e6,
-      static_cast<unsigned long long>(s.late_pulses));
-  // 3 s at 20 Hz: 60 periods; a late wake-up under emulation skips one or more, never bunches
-  // (seen in .ci/run with a test job beside the VM: 57 pulses + 1 late).
-  EXPECT_GE(s.pulses + s.late_pulses, 54U);
-  EXPECT_LE(s.pulses, 61U);
-  EXPECT_EQ(s.line_errors, 0U);
-  // Every pulse reached the pin, and each frame it exposed found that pulse.
-  EXPECT_EQ(camera.risingEdgesSeen(), s.pulses);
-  EXPECT_GE(frames.size() + 1, s.pulses);
-  EXPECT_EQ(s.match.matched, frames.size());
-  EXPECT_EQ(s.match.unmatched_frames, 0U);
-  EXPECT_EQ(s.match.sequence_slips, 0U);
-  EXPECT_LE(s.match.unmatched_edges, 1U);  // the last pulse, if its frame came after stop
-  EXPECT_EQ(s.ring_drops, 0U);
-  ASSERT_FALSE(frames.empty());
-  // The pulses keep an absolute cadence: each lies near t0 + k x 50 ms (a late wake-up delays
-  // one pulse, never the ones after it). The phase of each pulse (signed, in a 50 ms period) is
-  // taken against the pulses' median phase, not against the first pulse: a late first pulse
-  // (3.7 ms under emulation in one .ci/run) would otherwise offset all the others by as much.
-  const auto wrap = [](double ms) { return ms - 50.0 * std::round(ms / 50.0); };
-  std::vector<double> signed_ms;
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    EXPECT_TRUE(frames[i].has(pipeline::FlagTriggerPresent)) << "frame " << i;
-    EXPECT_LE(frames[i].t_trigger_ns, frames[i].t_sensor_ns) << "frame " << i;
-    const double since = static_cast<double>(frames[i].t_trigger_ns - frames[0].t_trigger_ns);
-    signed_ms.push_back(wrap(since / kMs));
-  }
-  std::vector<double> sorted = signed_ms;
-  std::sort(sorted.begin(), sorted.end());
-  const double median_ms = sorted[sorted.size() / 2];
-  std::vector<double> phase_ms;
-  phase_ms.reserve(signed_ms.size());
-  for (const double d : signed_ms) {
-    phase_ms.push_back(std::abs(wrap(d - median_ms)));
-  }
-  std::sort(phase_ms.begin(), phase_ms.end());
-  std::printf("trigger cadence: phase error p50 %.2f ms, max %.2f ms\n",
-              phase_ms[phase_ms.size() / 2], phase_ms.back());
-  EXPECT_LT(phase_ms[phase_ms.size() / 2], 2.0);
-  EXPECT_LT(phase_ms.back(), 15.0);
-  if (alloc::available()) {
-    EXPECT_EQ(s.gpio_thread_allocations, 0) << "the trigger thread allocated after warm-up";
+    (*src)->stop();
+    const TriggerStats s = (*src)->stats();
+    std::printf(
+        "trigger (attempt %d): %llu pulses, %llu seen on the pin, %zu frames, %llu matched, "
+        "residual max %.2f ms mean %.2f ms, %llu late; camera edge uncertainty max %.2f ms\n",
+        attempt, static_cast<unsigned long long>(s.pulses),
+        static_cast<unsigned long long>(camera.risingEdgesSeen()), frames.size(),
+        static_cast<unsigned long long>(s.match.matched),
+        static_cast<double>(s.match.max_abs_residual_ns) / 1e6, s.match.mean_residual_ns / 1e6,
+        static_cast<unsigned long long>(s.late_pulses),
+        static_cast<double>(camera.maxEdgeUncertaintyNs()) / 1e6);
+    if (camera.maxEdgeUncertaintyNs() > kStarvedNs) {
+      ASSERT_LT(attempt, kAttempts) << "the VM was starved on every attempt";
+      continue;
+    }
+    // 3 s at 20 Hz: 60 periods; a late wake-up under emulation skips one or more, never bunches
+    // (seen in .ci/run with a test job beside the VM: 57 pulses + 1 late).
+    EXPECT_GE(s.pulses + s.late_pulses, 54U);
+    EXPECT_LE(s.pulses, 61U);
+    EXPECT_EQ(s.line_errors, 0U);
+    // Every pulse reached the pin, and each frame it exposed found that pulse.
+    EXPECT_EQ(camera.risingEdgesSeen(), s.pulses);
+    EXPECT_GE(frames.size() + 1, s.pulses);
+    EXPECT_EQ(s.match.matched, frames.size());
+    EXPECT_EQ(s.match.unmatched_frames, 0U);
+    EXPECT_EQ(s.match.sequence_slips, 0U);
+    EXPECT_LE(s.match.unmatched_edges, 1U);  // the last pulse, if its frame came after stop
+    EXPECT_EQ(s.ring_drops, 0U);
+    ASSERT_FALSE(frames.empty());
+    // The pulses keep an absolute cadence: each lies near t0 + k x 50 ms (a late wake-up delays
+    // one pulse, never the ones after it). The phase of each pulse (signed, in a 50 ms period) is
+    // taken against the pulses' median phase, not against the first pulse: a late first pulse
+    // (3.7 ms under emulation in one .ci/run) would otherwise offset all the others by as much.
+    const auto wrap = [](double ms) { return ms - 50.0 * std::round(ms / 50.0); };
+    std::vector<double> signed_ms;
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      EXPECT_TRUE(frames[i].has(pipeline::FlagTriggerPresent)) << "frame " << i;
+      EXPECT_LE(frames[i].t_trigger_ns, frames[i].t_sensor_ns) << "frame " << i;
+      const double since = static_cast<double>(frames[i].t_trigger_ns - frames[0].t_trigger_ns);
+      signed_ms.push_back(wrap(since / kMs));
+    }
+    std::vector<double> sorted = signed_ms;
+    std::sort(sorted.begin(), sorted.end());
+    const double median_ms = sorted[sorted.size() / 2];
+    std::vector<double> phase_ms;
+    phase_ms.reserve(signed_ms.size());
+    for (const double d : signed_ms) {
+      phase_ms.push_back(std::abs(wrap(d - median_ms)));
+    }
+    std::sort(phase_ms.begin(), phase_ms.end());
+    std::printf("trigger cadence: phase error p50 %.2f ms, max %.2f ms\n",
+                phase_ms[phase_ms.size() / 2], phase_ms.back());
+    EXPECT_LT(phase_ms[phase_ms.size() / 2], 2.0);
+    EXPECT_LT(phase_ms.back(), 15.0);
+    if (alloc::available()) {
+      EXPECT_EQ(s.gpio_thread_allocations, 0) << "the trigger thread allocated after warm-up";
+    }
+    break;
   }
 }
 
@@ -330,64 +363,77 @@ TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
 // every frame (the camera reports no exposure) takes its own pulse's width as its exposure.
 TEST(GpioHil, AnExposurePlanCyclesThePulseWidthAndEachFrameGetsItsOwnPulsesWidth) {
   REQUIRE_GPIO_SIM();
-  PinWatchingCamera camera;
-  TriggerConfig cfg;
-  cfg.mode = TriggerMode::Trigger;
-  cfg.line = byName(kTriggerLine);
-  cfg.rate_hz = 20.0;
-  cfg.pulse_plan_ns = {10 * kMs, 20 * kMs, 30 * kMs};
-  cfg.exposure_from_pulse = true;
-  cfg.match.offset_ns = 0;
-  cfg.match.window_ns = 10 * kMs;
-  cfg.thread.policy = pipeline::SchedPolicy::Fifo;
-  cfg.thread.priority = 47;
-  auto src = TriggeredSource::open(camera, cfg);
-  ASSERT_TRUE(src) << src.error().message;
-  ASSERT_TRUE((*src)->start());
-  FrameSlot slot;
-  std::vector<pipeline::FrameMeta> frames;
-  const std::int64_t end = monotonicNs() + 2000 * kMs;
-  while (monotonicNs() < end) {
-    auto st = (*src)->next(slot);
-    ASSERT_TRUE(st) << st.error().message;
-    if (*st == SourceStatus::Frame) {
-      frames.push_back(slot.meta);
+  for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+    PinWatchingCamera camera;
+    TriggerConfig cfg;
+    cfg.mode = TriggerMode::Trigger;
+    cfg.line = byName(kTriggerLine);
+    cfg.rate_hz = 20.0;
+    cfg.pulse_plan_ns = {10 * kMs, 20 * kMs, 30 * kMs};
+    cfg.exposure_from_pulse = true;
+    cfg.match.offset_ns = 0;
+    cfg.match.window_ns = 10 * kMs;
+    cfg.thread.policy = pipeline::SchedPolicy::Fifo;
+    cfg.thread.priority = 47;
+    auto src = TriggeredSource::open(camera, cfg);
+    ASSERT_TRUE(src) << src.error().message;
+    ASSERT_TRUE((*src)->start());
+    FrameSlot slot;
+    std::vector<pipeline::FrameMeta> frames;
+    const std::int64_t end = monotonicNs() + 2000 * kMs;
+    while (monotonicNs() < end) {
+      auto st = (*src)->next(slot);
+      ASSERT_TRUE(st) << st.error().message;
+      if (*st == SourceStatus::Frame) {
+        frames.push_back(slot.meta);
+      }
     }
-  }
-  (*src)->stop();
-  const TriggerStats s = (*src)->stats();
-  ASSERT_GE(frames.size(), 30U);
-  std::vector<double> err_ms;
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    const double planned_us = 10000.0 * static_cast<double>(i % 3 + 1);
-    EXPECT_FALSE(frames[i].has(pipeline::FlagExposureUnknown)) << "frame " << i;
-    EXPECT_DOUBLE_EQ(frames[i].exposure_us, planned_us) << "frame " << i;
-    const std::int64_t high = camera.highNs(i);
-    if (high > 0) {
-      err_ms.push_back(std::abs(static_cast<double>(high) / 1e3 - planned_us) / 1e3);
+    (*src)->stop();
+    const TriggerStats s = (*src)->stats();
+    if (camera.maxEdgeUncertaintyNs() > kStarvedNs) {
+      std::printf(
+          "exposure plan (attempt %d): camera edge uncertainty %.2f ms: the VM was starved; "
+          "again\n",
+          attempt, static_cast<double>(camera.maxEdgeUncertaintyNs()) / 1e6);
+      ASSERT_LT(attempt, kAttempts) << "the VM was starved on every attempt";
+      continue;
     }
+    ASSERT_GE(frames.size(), 30U);
+    std::vector<double> err_ms;
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      const double planned_us = 10000.0 * static_cast<double>(i % 3 + 1);
+      EXPECT_FALSE(frames[i].has(pipeline::FlagExposureUnknown)) << "frame " << i;
+      EXPECT_DOUBLE_EQ(frames[i].exposure_us, planned_us) << "frame " << i;
+      const std::int64_t high = camera.highNs(i);
+      if (high > 0) {
+        err_ms.push_back(std::abs(static_cast<double>(high) / 1e3 - planned_us) / 1e3);
+      }
+    }
+    ASSERT_GE(err_ms.size(), frames.size() - 1);  // the last pulse may end after stop's read
+    std::sort(err_ms.begin(), err_ms.end());
+    std::printf(
+        "exposure plan: %zu frames, exposure from the pulse for %llu; pin high vs plan: "
+        "p50 %.2f ms, max %.2f ms off\n",
+        frames.size(), static_cast<unsigned long long>(s.exposure_from_pulse),
+        err_ms[err_ms.size() / 2], err_ms.back());
+    EXPECT_EQ(s.exposure_from_pulse, frames.size());
+    EXPECT_EQ(s.match.unmatched_frames, 0U);
+    EXPECT_EQ(s.match.sequence_slips, 0U);
+    // The pin really follows the plan (the camera polls it every 0.5 ms under emulation).
+    EXPECT_LT(err_ms[err_ms.size() / 2], 3.0);
+    EXPECT_LT(err_ms.back(), 12.0);
+    break;
   }
-  ASSERT_GE(err_ms.size(), frames.size() - 1);  // the last pulse may end after stop's read
-  std::sort(err_ms.begin(), err_ms.end());
-  std::printf(
-      "exposure plan: %zu frames, exposure from the pulse for %llu; pin high vs plan: "
-      "p50 %.2f ms, max %.2f ms off\n",
-      frames.size(), static_cast<unsigned long long>(s.exposure_from_pulse),
-      err_ms[err_ms.size() / 2], err_ms.back());
-  EXPECT_EQ(s.exposure_from_pulse, frames.size());
-  EXPECT_EQ(s.match.unmatched_frames, 0U);
-  EXPECT_EQ(s.match.sequence_slips, 0U);
-  // The pin really follows the plan (the camera polls it every 0.5 ms under emulation).
-  EXPECT_LT(err_ms[err_ms.size() / 2], 3.0);
-  EXPECT_LT(err_ms.back(), 12.0);
 }
 
 // Frames at a fixed cadence on our clock, the stand-in for a free-running camera whose strobe
 // output is wired to the input line; the edges are injected through gpio-sim in the test.
+// Frames stamped every `period` from t0, each delivered `delivery_lag` after its stamp (as a
+// driver hands out a frame after its readout).
 class ClockCamera final : public pipeline::FrameSource {
  public:
-  ClockCamera(std::int64_t t0, std::int64_t period, std::uint64_t frames)
-      : t0_(t0), period_(period), frames_(frames) {}
+  ClockCamera(std::int64_t t0, std::int64_t period, std::uint64_t frames, std::int64_t delivery_lag)
+      : t0_(t0), period_(period), frames_(frames), lag_(delivery_lag) {}
   [[nodiscard]] const char* name() const override { return "clock-camera"; }
   [[nodiscard]] int width() const override { return 16; }
   [[nodiscard]] int height() const override { return 16; }
@@ -397,7 +443,7 @@ class ClockCamera final : public pipeline::FrameSource {
       return SourceStatus::EndOfStream;
     }
     const std::int64_t t = t0_ + static_cast<std::int64_t>(k_) * period_;
-    sleepUntilNs(t);
+    sleepUntilNs(t + lag_);
     slot.meta.sequence = k_++;
     slot.meta.t_sensor_ns = t;
     return SourceStatus::Frame;
@@ -408,87 +454,117 @@ class ClockCamera final : public pipeline::FrameSource {
   std::int64_t t0_;
   std::int64_t period_;
   std::uint64_t frames_;
+  std::int64_t lag_;
   std::uint64_t k_ = 0;
 };
 
+// The camera's strobe is emulated by a thread of this test pulling the pin. Under TCG emulation
+// on a loaded 2-core CI machine that thread can wake 10+ ms late, and then the input was not the
+// planned one (an edge outside its frame's window is rightly unmatched). Such an attempt is
+// detected from the thread's own clock readings around each pull and repeated (at most 3
+// attempts); the assertions are only made on an attempt whose every edge came as planned.
 TEST(GpioHil, StrobeModeMatchesEdgesToFramesAndCountsMissingAndSpuriousOnes) {
   REQUIRE_GPIO_SIM();
-  ASSERT_TRUE(simPull(1, false));
   constexpr std::int64_t kPeriod = 100 * kMs;
   constexpr std::int64_t kLead = 30 * kMs;  // strobe edge 30 ms before the frame's stamp
+  constexpr std::int64_t kWindow = 10 * kMs;
+  constexpr std::int64_t kOnTime = kWindow - 2 * kMs;  // an edge later than this is not planned
   constexpr std::uint64_t kFrames = 24;
-  const std::int64_t t0 = monotonicNs() + 300 * kMs;
-  ClockCamera camera(t0, kPeriod, kFrames);
-  TriggerConfig cfg;
-  cfg.mode = TriggerMode::Strobe;
-  cfg.line = byName(kStrobeLine);
-  cfg.match.offset_ns = kLead;
-  cfg.match.window_ns = 10 * kMs;
-  auto src = TriggeredSource::open(camera, cfg);
-  ASSERT_TRUE(src) << src.error().message;
-  ASSERT_TRUE((*src)->start());
+  for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+    ASSERT_TRUE(simPull(1, false));
+    const std::int64_t t0 = monotonicNs() + 300 * kMs;
+    ClockCamera camera(t0, kPeriod, kFrames, 20 * kMs);
+    TriggerConfig cfg;
+    cfg.mode = TriggerMode::Strobe;
+    cfg.line = byName(kStrobeLine);
+    cfg.match.offset_ns = kLead;
+    cfg.match.window_ns = kWindow;
+    auto src = TriggeredSource::open(camera, cfg);
+    ASSERT_TRUE(src) << src.error().message;
+    ASSERT_TRUE((*src)->start());
 
-  // The "camera's strobe": one pulse per frame, none for frames 5 and 13, and a glitch 40 ms
-  // after frame 8's stamp (far from any frame's window).
-  std::thread strobe([&] {
+    // The "camera's strobe": one pulse per frame, none for frames 5 and 13, and a glitch 40 ms
+    // after frame 8's stamp (far from any frame's window). The kernel stamps each edge during
+    // the pull's write, so it lies between the clock readings before and after it: `late` is
+    // the worst lateness of the write's start against the plan (the edge is at least that
+    // late), `late_end` that of its end (under arm64 emulation a write can take several ms).
+    std::int64_t late = 0;
+    std::int64_t late_end = 0;
+    std::uint64_t late_pulse = 0;
+    std::thread strobe([&] {
+      const auto pulse = [&](std::int64_t at, std::uint64_t k) {
+        sleepUntilNs(at);
+        const std::int64_t begin = monotonicNs();
+        simPull(1, true);
+        late_end = std::max(late_end, monotonicNs() - at);
+        if (begin - at > late) {
+          late = begin - at;
+          late_pulse = k;
+        }
+        sleepUntilNs(at + 15 * kMs);
+        simPull(1, false);
+      };
+      for (std::uint64_t k = 0; k < kFrames; ++k) {
+        const std::int64_t tk = t0 + static_cast<std::int64_t>(k) * kPeriod;
+        if (k != 5 && k != 13) {
+          pulse(tk - kLead, k);
+        }
+        if (k == 8) {
+          pulse(tk + 40 * kMs, k);
+        }
+      }
+    });
+    FrameSlot slot;
+    std::vector<pipeline::FrameMeta> frames;
+    for (;;) {
+      auto st = (*src)->next(slot);
+      ASSERT_TRUE(st) << st.error().message;
+      if (*st == SourceStatus::EndOfStream) {
+        break;
+      }
+      if (*st == SourceStatus::Frame) {
+        frames.push_back(slot.meta);
+      }
+    }
+    strobe.join();
+    (*src)->stop();
+    const TriggerStats s = (*src)->stats();
+    std::printf(
+        "strobe (attempt %d): %llu edges read, %llu matched, %llu unmatched frames, %llu "
+        "unmatched edges, %llu slips, residual max %.2f ms; the emulated strobe was up to "
+        "%.2f ms late (pulse %llu), its writes ended up to %.2f ms after the plan\n",
+        attempt, static_cast<unsigned long long>(s.edges_read),
+        static_cast<unsigned long long>(s.match.matched),
+        static_cast<unsigned long long>(s.match.unmatched_frames),
+        static_cast<unsigned long long>(s.match.unmatched_edges),
+        static_cast<unsigned long long>(s.match.sequence_slips),
+        static_cast<double>(s.match.max_abs_residual_ns) / 1e6, static_cast<double>(late) / 1e6,
+        static_cast<unsigned long long>(late_pulse), static_cast<double>(late_end) / 1e6);
+    if (late > kOnTime) {
+      ASSERT_LT(attempt, kAttempts) << "the emulated strobe was late on every attempt: the test "
+                                       "could not produce its input";
+      continue;
+    }
+    ASSERT_EQ(frames.size(), kFrames);
+    EXPECT_EQ(s.edges_read, kFrames - 2 + 1);
+    EXPECT_EQ(s.match.matched, kFrames - 2);
+    EXPECT_EQ(s.match.unmatched_frames, 2U);
+    EXPECT_EQ(s.match.unmatched_edges, 1U);
+    EXPECT_EQ(s.match.sequence_slips, 3U);  // two missing edges and one extra: three shifts
+    EXPECT_LE(s.match.max_abs_residual_ns, cfg.match.window_ns);
     for (std::uint64_t k = 0; k < kFrames; ++k) {
-      const std::int64_t tk = t0 + static_cast<std::int64_t>(k) * kPeriod;
-      if (k != 5 && k != 13) {
-        sleepUntilNs(tk - kLead);
-        simPull(1, true);
-        sleepUntilNs(tk - kLead + 15 * kMs);
-        simPull(1, false);
-      }
-      if (k == 8) {
-        sleepUntilNs(tk + 40 * kMs);
-        simPull(1, true);
-        sleepUntilNs(tk + 55 * kMs);
-        simPull(1, false);
+      const bool expect_edge = k != 5 && k != 13;
+      EXPECT_EQ(frames[k].has(pipeline::FlagTriggerPresent), expect_edge) << "frame " << k;
+      if (expect_edge) {
+        EXPECT_NEAR(static_cast<double>(frames[k].t_sensor_ns - frames[k].t_trigger_ns),
+                    static_cast<double>(kLead), 10.0 * kMs)
+            << "frame " << k;
       }
     }
-  });
-  FrameSlot slot;
-  std::vector<pipeline::FrameMeta> frames;
-  for (;;) {
-    auto st = (*src)->next(slot);
-    ASSERT_TRUE(st) << st.error().message;
-    if (*st == SourceStatus::EndOfStream) {
-      break;
+    if (alloc::available()) {
+      EXPECT_EQ(s.gpio_thread_allocations, 0) << "the strobe thread allocated after warm-up";
     }
-    if (*st == SourceStatus::Frame) {
-      frames.push_back(slot.meta);
-    }
-  }
-  strobe.join();
-  (*src)->stop();
-  const TriggerStats s = (*src)->stats();
-  std::printf(
-      "strobe: %llu edges read, %llu matched, %llu unmatched frames, %llu unmatched "
-      "edges, %llu slips, residual max %.2f ms\n",
-      static_cast<unsigned long long>(s.edges_read),
-      static_cast<unsigned long long>(s.match.matched),
-      static_cast<unsigned long long>(s.match.unmatched_frames),
-      static_cast<unsigned long long>(s.match.unmatched_edges),
-      static_cast<unsigned long long>(s.match.sequence_slips),
-      static_cast<double>(s.match.max_abs_residual_ns) / 1e6);
-  ASSERT_EQ(frames.size(), kFrames);
-  EXPECT_EQ(s.edges_read, kFrames - 2 + 1);
-  EXPECT_EQ(s.match.matched, kFrames - 2);
-  EXPECT_EQ(s.match.unmatched_frames, 2U);
-  EXPECT_EQ(s.match.unmatched_edges, 1U);
-  EXPECT_EQ(s.match.sequence_slips, 3U);  // two missing edges and one extra: three index shifts
-  EXPECT_LE(s.match.max_abs_residual_ns, cfg.match.window_ns);
-  for (std::uint64_t k = 0; k < kFrames; ++k) {
-    const bool expect_edge = k != 5 && k != 13;
-    EXPECT_EQ(frames[k].has(pipeline::FlagTriggerPresent), expect_edge) << "frame " << k;
-    if (expect_edge) {
-      EXPECT_NEAR(static_cast<double>(frames[k].t_sensor_ns - frames[k].t_trigger_ns),
-                  static_cast<double>(kLead), 10.0 * kMs)
-          << "frame " << k;
-    }
-  }
-  if (alloc::available()) {
-    EXPECT_EQ(s.gpio_thread_allocations, 0) << "the strobe thread allocated after warm-up";
+    break;
   }
 }
 
@@ -502,7 +578,7 @@ TEST(GpioHil, TriggerModeReopensTheLineWhenItsChipGoesAwayAndComesBack) {
   if (req == nullptr) {
     GTEST_SKIP() << "LUMASLAM_HIL_GPIO_UNPLUG_REQUEST is not set (tests/hil/guest.sh)";
   }
-  ClockCamera camera(monotonicNs(), 50 * kMs, 1'000'000);
+  ClockCamera camera(monotonicNs(), 50 * kMs, 1'000'000, 0);
   TriggerConfig cfg;
   cfg.mode = TriggerMode::Trigger;
   cfg.line = byName(kTriggerLine);
