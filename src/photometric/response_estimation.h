@@ -56,8 +56,11 @@ struct ResponseEstimationOptions {
   // A whole pair is dropped when its samples do not say that the brighter-exposed frame is
   // the brighter one (orderAgreement below): metadata that does not match its picture (an
   // exposure applied a frame late, a camera at its shutter limit) is no pair at all, and its
-  // samples would pull g towards g(M) = k g(M). Negative: off.
-  double min_order_agreement = 0.5;
+  // samples would pull g towards g(M) = k g(M). Two frames of one exposure score 0 +- 1/sqrt(n);
+  // a genuine pair with a small k on dark, noisy samples ~0.4 (0.5 dropped such pairs in
+  // photometric_ospc_probe: autoexp seed 4 response 1.83 -> 2.61 %; 0.2 drops none there).
+  // Negative: off.
+  double min_order_agreement = 0.2;
   std::size_t min_decisive_samples = 20;  // fewer -> the pair is dropped too (mostly ties)
   double huber_k = 1.345;                 // Huber threshold in robust sigmas (MAD)
   int irls_iterations = 12;

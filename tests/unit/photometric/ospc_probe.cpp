@@ -121,6 +121,10 @@ int main(int argc, char** argv) {
     cc.correspondences.flat_samples = std::atoi(n);
   }
   // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_ORDER")) {
+    cc.response.min_order_agreement = std::atof(n);  // < 0: no sign test on response pairs
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* lvl = std::getenv("PROBE_LEVEL")) {
     cc.max_feature_level = std::atoi(lvl);
   }
