@@ -272,34 +272,50 @@ class PinWatchingCamera final : public pipeline::FrameSource {
 constexpr std::int64_t kStarvedNs = 8 * kMs;
 constexpr int kAttempts = 3;
 
+// Trigger mode at 20 Hz on the trigger line, the pin-watching camera stamping the exposure start
+// (offset 0), +-10 ms matching, the GPIO thread SCHED_FIFO as the service runs it (root in the
+// VM). Each test adds its pulse width or plan.
+TriggerConfig pinCameraTrigger() {
+  TriggerConfig cfg;
+  cfg.mode = TriggerMode::Trigger;
+  cfg.line = byName(kTriggerLine);
+  cfg.rate_hz = 20.0;
+  cfg.match.offset_ns = 0;
+  cfg.match.window_ns = 10 * kMs;
+  cfg.thread.policy = pipeline::SchedPolicy::Fifo;
+  cfg.thread.priority = 47;
+  return cfg;
+}
+
+// Opens `camera` behind a TriggeredSource with `cfg`, reads its frames for `duration`, stops it
+// and returns the frames and the source's stats (call through ASSERT_NO_FATAL_FAILURE).
+void runTrigger(pipeline::FrameSource& camera, const TriggerConfig& cfg, std::int64_t duration,
+                std::vector<pipeline::FrameMeta>& frames, TriggerStats& stats) {
+  auto src = TriggeredSource::open(camera, cfg);
+  ASSERT_TRUE(src) << src.error().message;
+  ASSERT_TRUE((*src)->start());
+  FrameSlot slot;
+  const std::int64_t end = monotonicNs() + duration;
+  while (monotonicNs() < end) {
+    auto st = (*src)->next(slot);
+    ASSERT_TRUE(st) << st.error().message;
+    if (*st == SourceStatus::Frame) {
+      frames.push_back(slot.meta);
+    }
+  }
+  (*src)->stop();
+  stats = (*src)->stats();
+}
+
 TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
   REQUIRE_GPIO_SIM();
   for (int attempt = 1; attempt <= kAttempts; ++attempt) {
     PinWatchingCamera camera;
-    TriggerConfig cfg;
-    cfg.mode = TriggerMode::Trigger;
-    cfg.line = byName(kTriggerLine);
-    cfg.rate_hz = 20.0;
+    TriggerConfig cfg = pinCameraTrigger();
     cfg.pulse_ns = 15 * kMs;  // the camera's exposure in pulse-width mode
-    cfg.match.offset_ns = 0;  // the camera stamps the exposure start
-    cfg.match.window_ns = 10 * kMs;
-    cfg.thread.policy = pipeline::SchedPolicy::Fifo;  // as the service runs it (root in the VM)
-    cfg.thread.priority = 47;
-    auto src = TriggeredSource::open(camera, cfg);
-    ASSERT_TRUE(src) << src.error().message;
-    ASSERT_TRUE((*src)->start());
-    FrameSlot slot;
     std::vector<pipeline::FrameMeta> frames;
-    const std::int64_t end = monotonicNs() + 3000 * kMs;
-    while (monotonicNs() < end) {
-      auto st = (*src)->next(slot);
-      ASSERT_TRUE(st) << st.error().message;
-      if (*st == SourceStatus::Frame) {
-        frames.push_back(slot.meta);
-      }
-    }
-    (*src)->stop();
-    const TriggerStats s = (*src)->stats();
+    TriggerStats s;
+    ASSERT_NO_FATAL_FAILURE(runTrigger(camera, cfg, 3000 * kMs, frames, s));
     std::printf(
         "trigger (attempt %d): %llu pulses, %llu seen on the pin, %zu frames, %llu matched, "
         "residual max %.2f ms mean %.2f ms, %llu late; camera edge uncertainty max %.2f ms\n",
@@ -365,31 +381,12 @@ TEST(GpioHil, AnExposurePlanCyclesThePulseWidthAndEachFrameGetsItsOwnPulsesWidth
   REQUIRE_GPIO_SIM();
   for (int attempt = 1; attempt <= kAttempts; ++attempt) {
     PinWatchingCamera camera;
-    TriggerConfig cfg;
-    cfg.mode = TriggerMode::Trigger;
-    cfg.line = byName(kTriggerLine);
-    cfg.rate_hz = 20.0;
+    TriggerConfig cfg = pinCameraTrigger();
     cfg.pulse_plan_ns = {10 * kMs, 20 * kMs, 30 * kMs};
     cfg.exposure_from_pulse = true;
-    cfg.match.offset_ns = 0;
-    cfg.match.window_ns = 10 * kMs;
-    cfg.thread.policy = pipeline::SchedPolicy::Fifo;
-    cfg.thread.priority = 47;
-    auto src = TriggeredSource::open(camera, cfg);
-    ASSERT_TRUE(src) << src.error().message;
-    ASSERT_TRUE((*src)->start());
-    FrameSlot slot;
     std::vector<pipeline::FrameMeta> frames;
-    const std::int64_t end = monotonicNs() + 2000 * kMs;
-    while (monotonicNs() < end) {
-      auto st = (*src)->next(slot);
-      ASSERT_TRUE(st) << st.error().message;
-      if (*st == SourceStatus::Frame) {
-        frames.push_back(slot.meta);
-      }
-    }
-    (*src)->stop();
-    const TriggerStats s = (*src)->stats();
+    TriggerStats s;
+    ASSERT_NO_FATAL_FAILURE(runTrigger(camera, cfg, 2000 * kMs, frames, s));
     if (camera.maxEdgeUncertaintyNs() > kStarvedNs) {
       std::printf(
           "exposure plan (attempt %d): camera edge uncertainty %.2f ms: the VM was starved; "
