@@ -144,12 +144,13 @@ Result<ExposureRun> consistentExposureRun(std::span<const ImageView<const std::u
   if (!samples) {
     return tl::unexpected(samples.error());
   }
+  // With max_step 1 the sets are the adjacent pairs in exposure order, in that order, each
+  // naming its two images (frame1 the shorter exposure): the order is read off them.
   ExposureRun run;
-  run.order.resize(images.size());
-  std::iota(run.order.begin(), run.order.end(), 0);
-  std::sort(run.order.begin(), run.order.end(),
-            [&](std::size_t a, std::size_t b) { return exposures[a] < exposures[b]; });
-  // With max_step 1 the sets are the adjacent pairs of `order`, in that order.
+  run.order.push_back(static_cast<std::size_t>(samples->sets.front().frame1));
+  for (const PairSet& set : samples->sets) {
+    run.order.push_back(static_cast<std::size_t>(set.frame2));
+  }
   std::size_t best_begin = 0;
   std::size_t best_len = 1;  // in images
   std::size_t begin = 0;
