@@ -110,10 +110,15 @@ json truthErrors(const eval::PhotometricFolder& truth, const ph::OnlineCalibrato
                  std::span<const ph::ExposureRecord> rec, int width, int height) {
   json j = json::object();
   if (truth.response) {
-    auto e = eval::responseErrors(cal.model().response.pcalib(), *truth.response);
+    const ph::CalibrationModel& m = cal.model();
+    const bool seen = m.observed_min_level >= 0 && m.observed_max_level > m.observed_min_level;
+    auto e =
+        eval::responseErrors(m.response.pcalib(), *truth.response, seen ? m.observed_min_level : -1,
+                             seen ? m.observed_max_level : -1);
     if (e) {
       j["response_rmse_pct"] = e->rmse_pct;
       j["response_rmse_affine_pct"] = e->rmse_affine_pct;
+      j["response_rmse_observed_pct"] = seen ? json(e->rmse_observed_pct) : json();
     }
   }
   if (truth.vignette) {
@@ -265,12 +270,22 @@ int runCalibrate(const CalibrateArgs& a) {
         100.0 * s.median_validation_error, 100.0 * check.stats().median_validation_error,
         static_cast<unsigned long long>(check.stats().validation_pairs));
   }
+  const ph::CalibrationModel& fitted = cal.model();
+  if (fitted.observed_min_level >= 0) {
+    std::printf(
+        "  response observed on levels %d-%d; outside them it is the model's extrapolation\n",
+        fitted.observed_min_level, fitted.observed_max_level);
+  }
   if (truth) {
     const json& e = extra["truth_errors"];
     std::printf("  vs truth: response RMSE %.3f %%, vignette RMSE %.3f %%, exposure RMSE %.3f %%\n",
                 e.value("response_rmse_pct", std::nan("")),
                 e.value("vignette_rmse_pct", std::nan("")),
                 e.value("exposure_rmse_pct", std::nan("")));
+    if (e.contains("response_rmse_observed_pct") && e["response_rmse_observed_pct"].is_number()) {
+      std::printf("  vs truth on the observed levels (best scale): response RMSE %.3f %%\n",
+                  e["response_rmse_observed_pct"].get<double>());
+    }
   }
   std::printf(
       "  wrote %s (pcalib.txt, vignette.png, exposures.txt, calibration.json, report.svg) "

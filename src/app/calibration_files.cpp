@@ -153,7 +153,13 @@ json calibrationJson(const ph::OnlineCalibrator& cal, int width, int height) {
        cal.vignetteOnly()
            ? json{{"model", "linear: not estimated (no exposure change yet; vignette only)"},
                   {"coefficients", json::array()}}
-           : json{{"model", modelName(m.model)}, {"coefficients", m.coefficients}}},
+           : json{{"model", modelName(m.model)},
+                  {"coefficients", m.coefficients},
+                  // Where the fit's samples lay; outside, g is the model's extrapolation.
+                  {"observed_levels",
+                   m.observed_min_level >= 0
+                       ? json::array({m.observed_min_level, m.observed_max_level})
+                       : json()}}},
       {"vignette",
        {{"model", "1 + v1 R^2 + v2 R^4 + v3 R^6, R = 1 at the corners"},
         {"v1", m.vignette.v1},
@@ -273,6 +279,15 @@ Result<std::optional<ph::CalibrationModel>> readSavedCalibration(const std::stri
   }
   const std::string model = j.contains("response") ? j["response"].value("model", "") : "";
   m.model = model == "emor" ? ph::ResponseModelKind::Emor : ph::ResponseModelKind::Quadratic;
+  if (j.contains("response") && j["response"].is_object()) {
+    const json& seen = j["response"].value("observed_levels", json());
+    if (seen.is_array() && seen.size() == 2 && seen[0].is_number_integer() &&
+        seen[1].is_number_integer() && seen[0].get<int>() >= 0 &&
+        seen[0].get<int>() <= seen[1].get<int>() && seen[1].get<int>() <= 255) {
+      m.observed_min_level = seen[0].get<int>();
+      m.observed_max_level = seen[1].get<int>();
+    }
+  }
   m.has_estimate = true;
   return std::optional<ph::CalibrationModel>{std::move(m)};
 }
@@ -358,6 +373,23 @@ std::string renderCalibrationReport(const ph::OnlineCalibrator& cal,
   // Response.
   const Panel pr{70, 60, 380, 280, 0, 255, 0, 1};
   s += frame(pr, "inverse response g(M)", "pixel value M", "g (normalised)");
+  if (m.observed_min_level >= 0) {
+    // Grey: levels no sample of the fit covered, where g is the model's extrapolation.
+    const auto shade = [&](double x0, double x1) {
+      if (x1 > x0) {
+        s += fmt::format(
+            "<rect class=\"unobserved\" x=\"{:.1f}\" y=\"{:.0f}\" width=\"{:.1f}\" "
+            "height=\"{:.0f}\" fill=\"#e5e5e5\"/>\n",
+            pr.px(x0), pr.top, pr.px(x1) - pr.px(x0), pr.height);
+      }
+    };
+    shade(0, m.observed_min_level);
+    shade(m.observed_max_level, 255);
+    s += fmt::format(
+        "<text x=\"{:.0f}\" y=\"{:.0f}\" font-size=\"10\" text-anchor=\"end\">observed "
+        "{}-{}; grey: extrapolated</text>\n",
+        pr.left + pr.width - 4, pr.top + pr.height - 6, m.observed_min_level, m.observed_max_level);
+  }
   std::vector<double> xs(256);
   std::vector<double> ys(256);
   for (int i = 0; i < 256; ++i) {

@@ -110,6 +110,10 @@ json reportJson(const eval::EvalReport& r, const eval::LoadedTrajectory& gt,
     json ph = json::object();
     ph["response_rmse_pct"] = p.response ? json(p.response->rmse_pct) : json(nullptr);
     ph["response_rmse_affine_pct"] = p.response ? json(p.response->rmse_affine_pct) : json(nullptr);
+    const bool seen = p.response && p.response->observed_lo >= 0;
+    ph["response_rmse_observed_pct"] = seen ? json(p.response->rmse_observed_pct) : json(nullptr);
+    ph["response_observed_levels"] =
+        seen ? json::array({p.response->observed_lo, p.response->observed_hi}) : json(nullptr);
     ph["vignette_rmse_pct"] = optionalJson(p.vignette_rmse_pct);
     ph["exposure_ratio_rmse_pct"] = p.exposure ? json(p.exposure->rmse_pct) : json(nullptr);
     ph["exposure_ratio_max_pct"] = p.exposure ? json(p.exposure->max_pct) : json(nullptr);

@@ -10,4 +10,4 @@ lumaslam_add_library(lumaslam_eval
     report.cpp
     svg_plot.cpp
     trajectory_metrics.cpp
-  DEPS lumaslam_core lumaslam_io Eigen3::Eigen fmt::fmt)
+  DEPS lumaslam_core lumaslam_io Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json)

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <system_error>
 
@@ -395,6 +396,31 @@ Result<PhotometricFolder> loadPhotometricEstimate(const std::string& dir) {
       return tl::unexpected(e.error());
     }
     f.exposures = std::move(*e);
+  }
+  const std::string calibration = (fs::path(dir) / "calibration.json").string();
+  if (fs::exists(calibration, ec)) {
+    auto text = readText(calibration);
+    if (!text) {
+      return tl::unexpected(text.error());
+    }
+    const auto j = nlohmann::json::parse(*text, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) {
+      return inputError(calibration + ": not valid JSON");
+    }
+    const auto response = j.find("response");
+    if (response != j.end() && response->is_object()) {
+      const auto seen = response->find("observed_levels");
+      if (seen != response->end() && !seen->is_null()) {
+        if (!seen->is_array() || seen->size() != 2 || !(*seen)[0].is_number_integer() ||
+            !(*seen)[1].is_number_integer() || (*seen)[0].get<int>() < 0 ||
+            (*seen)[0].get<int>() >= (*seen)[1].get<int>() || (*seen)[1].get<int>() > 255) {
+          return inputError(calibration +
+                            ": response.observed_levels: expected [lo, hi], 0 <= lo < hi <= 255");
+        }
+        f.observed_lo = (*seen)[0].get<int>();
+        f.observed_hi = (*seen)[1].get<int>();
+      }
+    }
   }
   if (!f.response && !f.vignette && !f.exposures) {
     return inputError(dir + ": none of pcalib.txt, vignette.png, exposures.txt is there");

@@ -70,13 +70,18 @@ struct PhotometricFolder {
   std::optional<ImageF32> vignette;
   std::string vignette_file;
   std::optional<ExposureList> exposures;
+  // calibration.json's response.observed_levels (the levels the fit's samples covered), when
+  // the folder is a calibration that says; -1 otherwise.
+  int observed_lo = -1;
+  int observed_hi = -1;
 };
 
 // A sequence folder as truth: pcalib.txt, vignette.png, times.txt (exposures when it has a
 // third column). Missing files are left empty; a file that is there but bad is an Input error.
 Result<PhotometricFolder> loadPhotometricTruth(const std::string& dir);
 // A run's calibration folder: pcalib.txt, vignette.png, exposures.txt, each optional, at least
-// one present (else an Input error).
+// one present (else an Input error); calibration.json, optional, for the observed levels (bad
+// JSON there is an Input error too).
 Result<PhotometricFolder> loadPhotometricEstimate(const std::string& dir);
 
 }  // namespace lumaslam::eval

@@ -23,7 +23,8 @@ Result<void> checkCurve(const io::InverseResponse& g, const char* which) {
 }  // namespace
 
 Result<ResponseErrors> responseErrors(const io::InverseResponse& est,
-                                      const io::InverseResponse& truth) {
+                                      const io::InverseResponse& truth, int observed_lo,
+                                      int observed_hi) {
   if (auto r = checkCurve(est, "estimated"); !r) {
     return tl::unexpected(r.error());
   }
@@ -50,6 +51,42 @@ Result<ResponseErrors> responseErrors(const io::InverseResponse& est,
   ResponseErrors r;
   r.rmse_pct = 100.0 * std::sqrt(sq_scale / n) / range;
   r.rmse_affine_pct = 100.0 * std::sqrt(sq_affine / n);
+  if (observed_lo >= 0) {
+    const int last = static_cast<int>(est.size()) - 1;
+    if (observed_hi <= observed_lo || observed_hi > last) {
+      return inputError(fmt::format("observed levels [{}, {}]: need 0 <= lo < hi <= {}",
+                                    observed_lo, observed_hi, last));
+    }
+    // Best s for s e/e255 ~ t/t255 over [lo, hi] (closed-form least squares).
+    double et = 0.0;
+    double ee = 0.0;
+    for (int m = observed_lo; m <= observed_hi; ++m) {
+      const double e = static_cast<double>(est[static_cast<std::size_t>(m)]) / e255;
+      const double t = static_cast<double>(truth[static_cast<std::size_t>(m)]) / t255;
+      et += e * t;
+      ee += e * e;
+    }
+    const double s = ee > 0.0 ? et / ee : 1.0;
+    double sq = 0.0;
+    for (int m = observed_lo; m <= observed_hi; ++m) {
+      const double d = s * static_cast<double>(est[static_cast<std::size_t>(m)]) / e255 -
+                       static_cast<double>(truth[static_cast<std::size_t>(m)]) / t255;
+      sq += d * d;
+    }
+    // In % of what the true curve spans over those levels (not of its whole range, which
+    // would make a short observed range look accurate by its shortness).
+    const double span = static_cast<double>(truth[static_cast<std::size_t>(observed_hi)] -
+                                            truth[static_cast<std::size_t>(observed_lo)]) /
+                        t255;
+    if (!(span > 0.0)) {
+      return inputError(fmt::format("observed levels [{}, {}]: the true curve is flat there",
+                                    observed_lo, observed_hi));
+    }
+    r.rmse_observed_pct =
+        100.0 * std::sqrt(sq / static_cast<double>(observed_hi - observed_lo + 1)) / span;
+    r.observed_lo = observed_lo;
+    r.observed_hi = observed_hi;
+  }
   return r;
 }
 

@@ -64,7 +64,7 @@ Result<PhotometricReport> evaluatePhotometric(const PhotometricFolder& est,
                                               std::int64_t max_dt_ns) {
   PhotometricReport r;
   if (est.response && truth.response) {
-    auto e = responseErrors(*est.response, *truth.response);
+    auto e = responseErrors(*est.response, *truth.response, est.observed_lo, est.observed_hi);
     if (!e) {
       return inputError(
           fmt::format("{} vs {}: {}", est.response_file, truth.response_file, e.error().message));
@@ -208,6 +208,11 @@ std::string formatTable(const EvalReport& report, const LoadedTrajectory& gt,
           p.response ? fmt::format("{:.4g} (affine-normalised {:.4g})", p.response->rmse_pct,
                                    p.response->rmse_affine_pct)
                      : "n/a: " + p.response_unavailable);
+    if (p.response && p.response->observed_lo >= 0) {
+      t.row("  on the observed levels [%]",
+            fmt::format("{:.4g} (levels {}-{}, best scale)", p.response->rmse_observed_pct,
+                        p.response->observed_lo, p.response->observed_hi));
+    }
     t.row("vignette rmse [%]", p.vignette_rmse_pct ? fmt::format("{:.4g}", *p.vignette_rmse_pct)
                                                    : "n/a: " + p.vignette_unavailable);
     t.row("exposure ratio rmse [%]",

@@ -235,6 +235,9 @@ bool OnlineCalibrator::estimate() {
   vignette_only_ = false;
   model_.model = best->model;
   model_.coefficients = best->coefficients;
+  const ObservedLevels seen = observedResponseLevels(response_store_.sets, ro);
+  model_.observed_min_level = seen.lo;
+  model_.observed_max_level = seen.hi;
   model_.has_estimate = true;
   ++stats_.estimates;
   return true;
@@ -256,6 +259,8 @@ bool OnlineCalibrator::estimateVignetteOnly() {
   }
   model_.response = linear_;
   model_.vignette = v->model;
+  model_.observed_min_level = -1;
+  model_.observed_max_level = -1;
   vignette_only_ = true;
   model_.has_estimate = true;
   ++stats_.estimates;

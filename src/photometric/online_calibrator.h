@@ -129,6 +129,11 @@ struct CalibrationModel {
   VignetteModel vignette;
   ResponseModelKind model = ResponseModelKind::Quadratic;
   std::vector<double> coefficients;
+  // The levels the response fit's samples covered (observedResponseLevels): outside them g is
+  // the model's extrapolation. -1: unknown (nothing fitted, a vignette-only estimate, or loaded
+  // from a file that does not say).
+  int observed_min_level = -1;
+  int observed_max_level = -1;
   bool has_estimate = false;  // false: nothing estimated or loaded yet (identity)
 };
 

@@ -1,6 +1,7 @@
 #include "photometric/response_estimation.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include <Eigen/Cholesky>
@@ -161,6 +162,52 @@ std::size_t countResponseSamples(std::span<const PairSet> sets,
     }
   }
   return n;
+}
+
+ObservedLevels observedResponseLevels(std::span<const PairSet> sets,
+                                      const ResponseEstimationOptions& options,
+                                      double tail_fraction) {
+  std::array<std::size_t, 256> hist{};
+  std::size_t n = 0;
+  const auto level = [](float m) {
+    return static_cast<std::size_t>(std::clamp(static_cast<int>(std::lround(m)), 0, 255));
+  };
+  for (const PairSet& set : sets) {
+    if (!usableResponseSet(set, options)) {
+      continue;
+    }
+    for (const PixelPair& p : set.pairs) {
+      if (usablePair(p, set.k, options)) {
+        ++hist[level(p.m1)];
+        ++hist[level(p.m2)];
+        n += 2;
+      }
+    }
+  }
+  ObservedLevels r;
+  r.values = n;
+  if (n == 0) {
+    return r;
+  }
+  const auto tail =
+      static_cast<std::size_t>(std::clamp(tail_fraction, 0.0, 0.5) * static_cast<double>(n));
+  std::size_t below = 0;
+  for (int m = 0; m < 256; ++m) {
+    below += hist[static_cast<std::size_t>(m)];
+    if (below > tail) {
+      r.lo = m;
+      break;
+    }
+  }
+  std::size_t above = 0;
+  for (int m = 255; m >= 0; --m) {
+    above += hist[static_cast<std::size_t>(m)];
+    if (above > tail) {
+      r.hi = m;
+      break;
+    }
+  }
+  return r;
 }
 
 Result<ResponseFit> estimateResponse(std::span<const PairSet> sets,

@@ -112,6 +112,23 @@ std::size_t countOrderRejectedSets(std::span<const PairSet> sets,
 std::size_t countResponseSamples(std::span<const PairSet> sets,
                                  const ResponseEstimationOptions& options = {});
 
+// The range of levels the response pairs observe: ratio pairs fix g only up to a common
+// scale, and only where samples lie, so the curve outside [lo, hi] is the model's
+// extrapolation (in `autoexp` nothing between M ~ 170-190 and the clip: g(255), which the
+// g(255) = 1 normalisation and so the RMSE figure rest on, is extrapolated; docs/CALIBRATION.md).
+// Over the samples countResponseSamples counts (both values of each), lo / hi are the levels
+// below / above which at most tail_fraction of the values lie; {-1, -1, 0} without samples.
+// No allocation (a 256-bin histogram on the stack).
+struct ObservedLevels {
+  int lo = -1;
+  int hi = -1;
+  std::size_t values = 0;  // sample values counted (2 per usable sample)
+  [[nodiscard]] bool known() const { return lo >= 0 && hi >= lo; }
+};
+ObservedLevels observedResponseLevels(std::span<const PairSet> sets,
+                                      const ResponseEstimationOptions& options = {},
+                                      double tail_fraction = 0.001);
+
 // Dispatches on options.model; `basis` is required for Emor (else a usage error).
 Result<ResponseFit> estimateResponse(std::span<const PairSet> sets,
                                      const ResponseEstimationOptions& options = {},

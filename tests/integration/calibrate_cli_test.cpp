@@ -28,6 +28,10 @@ using ::testing::HasSubstr;
 // 1.3 %, exposure 1.0 %, re-check median 0.2 % (before it: 3.7 %, 5.8 %, 14.8 %, 1.3 %, not
 // validated). The response is NOT at the 1 % bar of DESIGN.md §9 (docs/CALIBRATION.md, issue 5).
 constexpr double kMaxResponseRmsePct = 5.0;
+// On the levels the fit observed (calibration.json's response.observed_levels; 15-168 here),
+// after the best scale: measured 0.49 % (2026-12-24). Held to DESIGN.md's 1 % bar: ratio pairs
+// fix g only up to a scale and only where samples lie, so this is the part the data decide.
+constexpr double kMaxObservedResponseRmsePct = 1.0;
 constexpr double kMaxVignetteRmsePct = 2.5;
 constexpr double kMaxExposureRmsePct = 2.0;
 constexpr double kMaxRecheckMedianError = 0.01;
@@ -139,6 +143,15 @@ TEST_F(CalibrateCliAccuracy, WritesDsoReadableFilesCloseToTheTruth) {
   EXPECT_TRUE(c["vignette"]["corner"].get<double>() < 1.0);
   const json& e = c["truth_errors"];
   EXPECT_LE(e["response_rmse_pct"].get<double>(), kMaxResponseRmsePct);
+  // The observed range: inside the unclipped levels, and no wider than the samples (nothing
+  // of this scene lies between ~170 and the clip).
+  const json& seen = c["response"]["observed_levels"];
+  ASSERT_TRUE(seen.is_array()) << c["response"].dump();
+  EXPECT_GE(seen[0].get<int>(), 3);
+  EXPECT_LT(seen[0].get<int>(), seen[1].get<int>());
+  EXPECT_LT(seen[1].get<int>(), 200);
+  EXPECT_THAT(o.out, HasSubstr("response observed on levels"));
+  EXPECT_LE(e["response_rmse_observed_pct"].get<double>(), kMaxObservedResponseRmsePct);
   EXPECT_LE(e["vignette_rmse_pct"].get<double>(), kMaxVignetteRmsePct);
   EXPECT_LE(e["exposure_rmse_pct"].get<double>(), kMaxExposureRmsePct);
   EXPECT_LE(c["recheck"]["median_error"].get<double>(), kMaxRecheckMedianError);
@@ -147,6 +160,7 @@ TEST_F(CalibrateCliAccuracy, WritesDsoReadableFilesCloseToTheTruth) {
                          "id=\"vignette_truth\"", "id=\"exposure\"", "id=\"vignette_image\""}) {
     EXPECT_THAT(svg, HasSubstr(id));
   }
+  EXPECT_THAT(svg, HasSubstr("class=\"unobserved\""));  // the extrapolated top is shaded
 
   // The same files through `lumaslam eval --calib`: the figures agree (the files round-trip).
   const fs::path ej = dir_ / "eval.json";
@@ -156,6 +170,9 @@ TEST_F(CalibrateCliAccuracy, WritesDsoReadableFilesCloseToTheTruth) {
   const json j = readJson(ej);
   EXPECT_NEAR(j["photometric"]["response_rmse_pct"].get<double>(),
               e["response_rmse_pct"].get<double>(), 0.05);
+  EXPECT_NEAR(j["photometric"]["response_rmse_observed_pct"].get<double>(),
+              e["response_rmse_observed_pct"].get<double>(), 0.05);
+  EXPECT_EQ(j["photometric"]["response_observed_levels"], seen);
   EXPECT_NEAR(j["photometric"]["vignette_rmse_pct"].get<double>(),
               e["vignette_rmse_pct"].get<double>(), 0.05);
 }

@@ -1,5 +1,7 @@
 #include "eval/inputs.h"
 
+#include <filesystem>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -170,6 +172,27 @@ TEST(PhotometricFolders, LoadWhatIsThere) {
   ASSERT_TRUE(est) << est.error().message;
   EXPECT_FALSE(est->response);
   ASSERT_TRUE(est->exposures);
+
+  EXPECT_EQ(est->observed_lo, -1);  // no calibration.json
+  test::writeText(calib.file("calibration.json"),
+                  R"({"response": {"model": "emor", "observed_levels": [12, 171]}})");
+  auto seen = loadPhotometricEstimate(calib.path());
+  ASSERT_TRUE(seen) << seen.error().message;
+  EXPECT_EQ(seen->observed_lo, 12);
+  EXPECT_EQ(seen->observed_hi, 171);
+  test::writeText(calib.file("calibration.json"), R"({"response": {"observed_levels": null}})");
+  auto unknown = loadPhotometricEstimate(calib.path());
+  ASSERT_TRUE(unknown) << unknown.error().message;
+  EXPECT_EQ(unknown->observed_lo, -1);
+  for (const char* broken : {R"({"response": {"observed_levels": [171, 12]}})",
+                             R"({"response": {"observed_levels": [0, 300]}})",
+                             R"({"response": {"observed_levels": "12-171"}})", "{not json"}) {
+    test::writeText(calib.file("calibration.json"), broken);
+    auto b = loadPhotometricEstimate(calib.path());
+    ASSERT_FALSE(b) << broken;
+    EXPECT_THAT(b.error().message, HasSubstr("calibration.json")) << broken;
+  }
+  std::filesystem::remove(calib.file("calibration.json"));
 
   test::writeText(calib.file("pcalib.txt"), "1 2 3\n");
   auto bad = loadPhotometricEstimate(calib.path());

@@ -1,6 +1,7 @@
 #include "eval/photometric_metrics.h"
 
 #include <cmath>
+#include <utility>
 #include <vector>
 
 #include <gmock/gmock.h>
@@ -78,6 +79,66 @@ TEST(Response, AffineNormalisationForgivesAnOffset) {
   ASSERT_TRUE(r);
   EXPECT_GT(r->rmse_pct, 3.0);
   EXPECT_NEAR(r->rmse_affine_pct, 0.0, 1e-4);
+}
+
+TEST(Response, TheObservedRangeFigureForgivesTheExtrapolatedTopAndItsScale) {
+  // The estimate follows the truth up to a factor 0.8 on levels 0..150 and then bends to
+  // g(255) = 255: after g/g(255) the whole-range figure sees a 25 % scale error on the
+  // observed part, the observed-range figure (best scale over 20..150) none.
+  const io::InverseResponse g = gammaCurve();
+  io::InverseResponse e = g;
+  for (std::size_t k = 0; k <= 150; ++k) {
+    e[k] = 0.8F * g[k];
+  }
+  for (std::size_t k = 151; k < 256; ++k) {
+    const float t = static_cast<float>(k - 150) / 105.0F;
+    e[k] = (1.0F - t) * 0.8F * g[k] + t * g[k];
+  }
+  auto whole = responseErrors(e, g);
+  ASSERT_TRUE(whole);
+  EXPECT_TRUE(std::isnan(whole->rmse_observed_pct));
+  EXPECT_GT(whole->rmse_pct, 2.0);
+  auto seen = responseErrors(e, g, 20, 150);
+  ASSERT_TRUE(seen);
+  EXPECT_DOUBLE_EQ(seen->rmse_pct, whole->rmse_pct);
+  EXPECT_NEAR(seen->rmse_observed_pct, 0.0, 1e-4);
+  EXPECT_EQ(seen->observed_lo, 20);
+  EXPECT_EQ(seen->observed_hi, 150);
+  // The same bend inside the range is seen: levels 20..200 include 151..200.
+  auto wider = responseErrors(e, g, 20, 200);
+  ASSERT_TRUE(wider);
+  EXPECT_GT(wider->rmse_observed_pct, 1.0);
+}
+
+TEST(Response, TheObservedRangeIsInPercentOfWhatTheTruthSpansThere) {
+  // +-0.5 grey levels alternating on levels 10..60 of a linear curve (nearly orthogonal to
+  // the free scale): RMS 0.5 over a span of 50 levels is 1 %, not the 0.2 % of the whole
+  // range, so a short observed range does not hide its error.
+  io::InverseResponse g{};
+  for (std::size_t k = 0; k < 256; ++k) {
+    g[k] = static_cast<float>(k);
+  }
+  io::InverseResponse e = g;
+  for (std::size_t k = 10; k <= 60; ++k) {
+    e[k] += k % 2 == 0 ? 0.5F : -0.5F;
+  }
+  auto r = responseErrors(e, g, 10, 60);
+  ASSERT_TRUE(r);
+  EXPECT_NEAR(r->rmse_observed_pct, 1.0, 0.01);
+}
+
+TEST(Response, RejectsABadObservedRange) {
+  const io::InverseResponse g = gammaCurve();
+  for (const auto& [lo, hi] : {std::pair{10, 10}, std::pair{50, 20}, std::pair{0, 256}}) {
+    auto r = responseErrors(g, g, lo, hi);
+    ASSERT_FALSE(r) << lo << " " << hi;
+    EXPECT_EQ(r.error().kind, ErrorKind::Input);
+  }
+  io::InverseResponse flat = g;
+  for (std::size_t k = 0; k < 100; ++k) {
+    flat[k] = 0.0F;
+  }
+  EXPECT_FALSE(responseErrors(g, flat, 10, 50));  // the truth spans nothing there
 }
 
 TEST(Response, RejectsDegenerateCurves) {

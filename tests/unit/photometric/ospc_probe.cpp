@@ -5,10 +5,13 @@
 // estimators re-run on truth-corrected samples).
 //
 // usage: photometric_ospc_probe [preset] [seed] [frames] [width] [noise 0/1] [blur 0/1]
+// (environment overrides of the calibrator's options: PROBE_* below; PROBE_PER_SET=1 prints
+// every stored response pair with its frames' blur estimate and sample error)
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -125,10 +128,22 @@ int main(int argc, char** argv) {
     cc.response.min_order_agreement = std::atof(n);  // < 0: no sign test on response pairs
   }
   // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_RGAP")) {
+    cc.response_max_gap = std::atoi(n);
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_RSETS")) {
+    cc.response_sets = static_cast<std::size_t>(std::atoi(n));
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* lvl = std::getenv("PROBE_LEVEL")) {
     cc.max_feature_level = std::atoi(lvl);
   }
+  // Per-frame blur length estimate (px): median track displacement to the previous frame times
+  // exposure / frame period (filled by the first pass).
+  std::vector<double> blur_px(static_cast<std::size_t>(frames), 0.0);
   const auto run = [&](const ph::CalibrationModel* start, ph::OnlineCalibrator& cal) {
+    std::vector<std::pair<std::uint64_t, std::pair<float, float>>> prev_tracks;
     features::TrackerConfig tc;
     tc.orb.max_features = 600;
     tc.max_tracks = 600;
@@ -156,10 +171,27 @@ int main(int argc, char** argv) {
       f.exposure_known = true;
       std::copy(img.data(), img.data() + img.pixelCount(), f.raw.data());
       f.tracks.clear();
+      std::vector<std::pair<std::uint64_t, std::pair<float, float>>> cur;
+      std::vector<double> disp;
       if (tracks) {
         for (const auto& t : *tracks) {
           f.tracks.push_back({t.track_id, t.x, t.y, t.level});
+          cur.push_back({t.track_id, {t.x, t.y}});
+          for (const auto& p : prev_tracks) {
+            if (p.first == t.track_id) {
+              disp.push_back(static_cast<double>(std::hypot(t.x - p.second.first, t.y - p.second.second)));
+              break;
+            }
+          }
         }
+      }
+      prev_tracks = cur;
+      if (!disp.empty() && start == nullptr) {
+        std::nth_element(disp.begin(), disp.begin() + static_cast<std::ptrdiff_t>(disp.size() / 2),
+                         disp.end());
+        blur_px[static_cast<std::size_t>(i)] = disp[disp.size() / 2] *
+                                               infos[static_cast<std::size_t>(i)].exposure_ms *
+                                               cfg->fps / 1000.0;
       }
       cal.process(f);
     }
@@ -196,6 +228,13 @@ int main(int argc, char** argv) {
               cs.black_or_saturated, cs.order_contradictions, cs.out_of_capacity, cs.accepted);
   std::printf("refine failures %zu not flat %zu\n", cs.refine_failures, cs.not_flat);
   report("estimate", cal.model().response, cal.model().vignette);
+  if (cal.model().observed_min_level >= 0) {
+    auto ro = eval::responseErrors(cal.model().response.pcalib(), truth_g.pcalib(),
+                                   cal.model().observed_min_level, cal.model().observed_max_level);
+    std::printf("observed levels %d-%d: response %.2f %% (best scale)\n",
+                cal.model().observed_min_level, cal.model().observed_max_level,
+                ro ? ro->rmse_observed_pct : -1.0);
+  }
 
   // Sample diagnostics: m2 measured vs the m2 the truth predicts from m1.
   const auto tg = [&](double m) {
@@ -250,6 +289,73 @@ int main(int argc, char** argv) {
     }
     std::printf("\n");
     if (which == 0) {
+      // Blur analysis: per set the larger and the differential blur, and the sample error.
+      std::vector<std::pair<double, std::size_t>> by_blur;
+      for (std::size_t i = 0; i < sets.size(); ++i) {
+        const double b1 = blur_px[sets[i].frame1];
+        const double b2 = blur_px[sets[i].frame2];
+        double es = 0;
+        double es2 = 0;
+        std::size_t en = 0;
+        for (std::size_t j = 0; j < sets[i].pairs.size(); ++j) {
+          const ph::PixelPair& p = sets[i].pairs[j];
+          const double e = static_cast<double>(p.m2 - fixed[i][j].m2);
+          if (p.m1 > 5 && p.m1 < 250) {
+            es += e;
+            es2 += e * e;
+            ++en;
+          }
+        }
+        // NOLINTNEXTLINE(concurrency-mt-unsafe): single-threaded tool
+        if (std::getenv("PROBE_PER_SET") != nullptr) {
+          std::printf("  set %llu-%llu k %.3f blur %.1f/%.1f n %zu err mean %.2f rms %.2f\n",
+                      static_cast<unsigned long long>(sets[i].frame1),
+                      static_cast<unsigned long long>(sets[i].frame2), sets[i].k, b1, b2, en,
+                      en ? es / static_cast<double>(en) : 0.0,
+                      en ? std::sqrt(es2 / static_cast<double>(en)) : 0.0);
+        }
+        by_blur.push_back({std::max(b1, b2), i});
+      }
+      std::sort(by_blur.begin(), by_blur.end());
+      {
+        // The fixed sets (m2 exact from m1) plus white noise on m2 of the stored samples' rms:
+        // does random noise alone explain the error?
+        std::mt19937 rng(7);
+        for (double sigma : {1.0, 2.0, 3.0}) {
+          std::normal_distribution<double> nd(0.0, sigma);
+          std::vector<std::vector<ph::PixelPair>> noisy(sets.size());
+          std::vector<ph::PairSet> noisy_sets(sets.size());
+          for (std::size_t i = 0; i < sets.size(); ++i) {
+            for (ph::PixelPair q : fixed[i]) {
+              q.m2 = static_cast<float>(
+                  std::clamp(std::round(static_cast<double>(q.m2) + nd(rng)), 0.0, 255.0));
+              noisy[i].push_back(q);
+            }
+            noisy_sets[i] = sets[i];
+            noisy_sets[i].pairs = noisy[i];
+          }
+          auto fwdn = ph::readEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt");
+          auto fs = ph::estimateForwardEmorResponse(noisy_sets, *fwdn, cc.response);
+          char name[64];
+          std::snprintf(name, sizeof name, "FWD truth m2 + noise %.0f", sigma);
+          if (fs)
+            report(name, fs->response, truth_v);
+        }
+      }
+      auto fwdb = ph::readEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt");
+      for (int part = 0; part < 3 && fwdb; ++part) {
+        std::vector<ph::PairSet> sub;
+        const std::size_t a = by_blur.size() * static_cast<std::size_t>(part) / 3;
+        const std::size_t b = by_blur.size() * static_cast<std::size_t>(part + 1) / 3;
+        for (std::size_t i = a; i < b; ++i)
+          sub.push_back(sets[by_blur[i].second]);
+        auto fs = ph::estimateForwardEmorResponse(sub, *fwdb, cc.response);
+        char name[64];
+        std::snprintf(name, sizeof name, "FWD blur third %d (<=%.1f)", part,
+                      b > a ? by_blur[b - 1].first : 0.0);
+        if (fs)
+          report(name, fs->response, truth_v);
+      }
       auto fit = ph::estimateResponse(fixed_sets, cc.response, basis ? &*basis : nullptr);
       if (fit) {
         report("resp fit on truth m2", fit->response, truth_v);

@@ -201,6 +201,36 @@ TEST_F(ResponseEstimation, RobustToOutliersAndStaysMonotone) {
 // and 4 have k and 1/k swapped. The sign test drops exactly those 12; without it the fit is
 // pulled towards g(M) = k g(M) (the forward fit's robust loss absorbs part of it here; on the
 // HDR stacks, where whole runs of images are mislabelled, it does not).
+// observedResponseLevels: the levels the fit's samples cover, both values of each usable
+// sample, tails of tail_fraction cut; unusable pairs and samples do not count.
+TEST(ObservedResponseLevels, CoverTheUsableSamplesAndCutAStrayTail) {
+  std::vector<PixelPair> used;
+  for (int i = 0; i < 1000; ++i) {  // m1 50..149, m2 = m1 - 10: values 40..149, 10 each
+    const auto m1 = static_cast<float>(50 + i % 100);
+    used.push_back({m1, m1 - 10.0F, 0.5F, 0.5F});
+  }
+  std::vector<PixelPair> unusable_k(100, PixelPair{230.0F, 200.0F, 0.5F, 0.5F});
+  std::vector<PixelPair> with_stray = used;
+  with_stray.push_back({240.0F, 230.0F, 0.5F, 0.5F});  // one sample: within the tail
+  with_stray.push_back({254.0F, 200.0F, 0.5F, 0.5F});  // saturated: not a usable sample
+  with_stray.push_back({120.0F, 110.0F, 0.2F, 0.6F});  // moved radially: not usable
+  const std::vector<PairSet> sets = {
+      {1, 0, 1.25, with_stray}, {3, 2, 1.01, unusable_k},  // |log k| too small for a response pair
+  };
+  const ObservedLevels seen = observedResponseLevels(sets);
+  ASSERT_TRUE(seen.known());
+  EXPECT_EQ(seen.values, 2002U);
+  EXPECT_EQ(seen.lo, 40);
+  EXPECT_EQ(seen.hi, 149);
+  const ObservedLevels all = observedResponseLevels(sets, {}, 0.0);
+  EXPECT_EQ(all.lo, 40);
+  EXPECT_EQ(all.hi, 240);  // no tail cut: the stray sample counts
+  const std::vector<PairSet> none = {{3, 2, 1.01, unusable_k}};
+  const ObservedLevels empty = observedResponseLevels(none);
+  EXPECT_FALSE(empty.known());
+  EXPECT_EQ(empty.values, 0U);
+}
+
 TEST_F(ResponseEstimation, PairsWhoseMetadataContradictsThePicturesAreDropped) {
   const auto truths = test::randomEmorResponses(emor_, 3, 31);
   for (std::size_t t = 0; t < truths.size(); ++t) {
