@@ -127,6 +127,12 @@ json truthErrors(const eval::PhotometricFolder& truth, const ph::OnlineCalibrato
     if (e) {
       j["vignette_rmse_pct"] = *e;
     }
+    j["vignette_rmse_observed_pct"] = json();
+    if (const double r = cal.model().observed_radius; r > 0.0) {
+      if (auto w = eval::vignetteRmseWithinPct(v.view(), truth.vignette->view(), r)) {
+        j["vignette_rmse_observed_pct"] = *w;
+      }
+    }
   }
   if (truth.exposures) {
     std::map<std::int64_t, double> by_time;
@@ -276,6 +282,10 @@ int runCalibrate(const CalibrateArgs& a) {
         "  response observed on levels %d-%d; outside them it is the model's extrapolation\n",
         fitted.observed_min_level, fitted.observed_max_level);
   }
+  if (fitted.observed_radius > 0.0) {
+    std::printf("  vignette observed out to R = %.2f (1 = the corners); beyond, extrapolated\n",
+                fitted.observed_radius);
+  }
   if (truth) {
     const json& e = extra["truth_errors"];
     std::printf("  vs truth: response RMSE %.3f %%, vignette RMSE %.3f %%, exposure RMSE %.3f %%\n",
@@ -285,6 +295,10 @@ int runCalibrate(const CalibrateArgs& a) {
     if (e.contains("response_rmse_observed_pct") && e["response_rmse_observed_pct"].is_number()) {
       std::printf("  vs truth on the observed levels (best scale): response RMSE %.3f %%\n",
                   e["response_rmse_observed_pct"].get<double>());
+    }
+    if (e.contains("vignette_rmse_observed_pct") && e["vignette_rmse_observed_pct"].is_number()) {
+      std::printf("  vs truth within the observed radius: vignette RMSE %.3f %%\n",
+                  e["vignette_rmse_observed_pct"].get<double>());
     }
   }
   std::printf(

@@ -165,7 +165,9 @@ json calibrationJson(const ph::OnlineCalibrator& cal, int width, int height) {
         {"v1", m.vignette.v1},
         {"v2", m.vignette.v2},
         {"v3", m.vignette.v3},
-        {"corner", m.vignette(1.0)}}},
+        {"corner", m.vignette(1.0)},
+        // The radius the fit's samples reached; beyond it V is the polynomial's extrapolation.
+        {"observed_radius", m.observed_radius >= 0.0 ? json(m.observed_radius) : json()}}},
       {"validation",
        {{"last_error", s.last_validation_error},
         {"median_error", s.median_validation_error},
@@ -273,6 +275,10 @@ Result<std::optional<ph::CalibrationModel>> readSavedCalibration(const std::stri
     return inputError(json_path + ": 'vignette' lacks numeric v1, v2, v3");
   }
   m.vignette = {v["v1"].get<double>(), v["v2"].get<double>(), v["v3"].get<double>()};
+  if (v.contains("observed_radius") && v["observed_radius"].is_number() &&
+      v["observed_radius"].get<double>() > 0.0 && v["observed_radius"].get<double>() <= 1.0) {
+    m.observed_radius = v["observed_radius"].get<double>();
+  }
   if (!m.vignette.physical()) {
     return inputError(json_path +
                       ": the saved vignette is not physical (positive, non-increasing)");
@@ -413,6 +419,17 @@ std::string renderCalibrationReport(const ph::OnlineCalibrator& cal,
   // Vignette radial profile.
   const Panel pv{560, 60, 380, 280, 0, 1, 0, 1.05};
   s += frame(pv, "vignette V(R)", "normalised radius R (1 = corner)", "V");
+  if (m.observed_radius > 0.0 && m.observed_radius < 1.0) {
+    // Grey: radii beyond what 99 % of the fit's samples reached (extrapolated).
+    s += fmt::format(
+        "<rect class=\"unobserved\" x=\"{:.1f}\" y=\"{:.0f}\" width=\"{:.1f}\" "
+        "height=\"{:.0f}\" fill=\"#e5e5e5\"/>\n",
+        pv.px(m.observed_radius), pv.top, pv.px(1.0) - pv.px(m.observed_radius), pv.height);
+    s += fmt::format(
+        "<text x=\"{:.0f}\" y=\"{:.0f}\" font-size=\"10\" text-anchor=\"end\">observed "
+        "R &lt;= {:.2f}; grey: extrapolated</text>\n",
+        pv.left + pv.width - 4, pv.top + pv.height - 6, m.observed_radius);
+  }
   constexpr int kBins = 40;
   std::vector<double> rs(kBins);
   std::vector<double> vs(kBins);

@@ -115,6 +115,9 @@ json reportJson(const eval::EvalReport& r, const eval::LoadedTrajectory& gt,
     ph["response_observed_levels"] =
         seen ? json::array({p.response->observed_lo, p.response->observed_hi}) : json(nullptr);
     ph["vignette_rmse_pct"] = optionalJson(p.vignette_rmse_pct);
+    ph["vignette_rmse_observed_pct"] = optionalJson(p.vignette_rmse_observed_pct);
+    ph["vignette_observed_radius"] =
+        p.vignette_rmse_observed_pct ? json(p.vignette_observed_radius) : json(nullptr);
     ph["exposure_ratio_rmse_pct"] = p.exposure ? json(p.exposure->rmse_pct) : json(nullptr);
     ph["exposure_ratio_max_pct"] = p.exposure ? json(p.exposure->max_pct) : json(nullptr);
     ph["exposure_scale"] = p.exposure ? json(p.exposure->scale) : json(nullptr);

@@ -421,6 +421,17 @@ Result<PhotometricFolder> loadPhotometricEstimate(const std::string& dir) {
         f.observed_hi = (*seen)[1].get<int>();
       }
     }
+    const auto vignette = j.find("vignette");
+    if (vignette != j.end() && vignette->is_object()) {
+      const auto radius = vignette->find("observed_radius");
+      if (radius != vignette->end() && !radius->is_null()) {
+        if (!radius->is_number() || !(radius->get<double>() > 0.0) || radius->get<double>() > 1.0) {
+          return inputError(calibration +
+                            ": vignette.observed_radius: expected a number in (0, 1]");
+        }
+        f.observed_radius = radius->get<double>();
+      }
+    }
   }
   if (!f.response && !f.vignette && !f.exposures) {
     return inputError(dir + ": none of pcalib.txt, vignette.png, exposures.txt is there");

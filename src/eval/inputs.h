@@ -74,14 +74,15 @@ struct PhotometricFolder {
   // the folder is a calibration that says; -1 otherwise.
   int observed_lo = -1;
   int observed_hi = -1;
+  double observed_radius = -1.0;  // calibration.json's vignette.observed_radius, or -1
 };
 
 // A sequence folder as truth: pcalib.txt, vignette.png, times.txt (exposures when it has a
 // third column). Missing files are left empty; a file that is there but bad is an Input error.
 Result<PhotometricFolder> loadPhotometricTruth(const std::string& dir);
 // A run's calibration folder: pcalib.txt, vignette.png, exposures.txt, each optional, at least
-// one present (else an Input error); calibration.json, optional, for the observed levels (bad
-// JSON there is an Input error too).
+// one present (else an Input error); calibration.json, optional, for the observed levels and
+// radius (bad JSON there is an Input error too).
 Result<PhotometricFolder> loadPhotometricEstimate(const std::string& dir);
 
 }  // namespace lumaslam::eval

@@ -108,6 +108,38 @@ Result<double> vignetteRmsePct(ImageView<const float> est, ImageView<const float
   return 100.0 * std::sqrt(sq / static_cast<double>(est.pixelCount()));
 }
 
+Result<double> vignetteRmseWithinPct(ImageView<const float> est, ImageView<const float> truth,
+                                     double max_radius) {
+  if (est.empty() || truth.empty()) {
+    return inputError("vignette: empty image");
+  }
+  if (est.width() != truth.width() || est.height() != truth.height()) {
+    return inputError(fmt::format("vignette: the estimate is {}x{} but the truth is {}x{}",
+                                  est.width(), est.height(), truth.width(), truth.height()));
+  }
+  if (!(max_radius > 0.0 && max_radius <= 1.0)) {
+    return inputError(fmt::format("vignette: observed radius {} is not in (0, 1]", max_radius));
+  }
+  // R as photometric/vignette.h defines it (eval does not depend on the photometric library).
+  const double cx = 0.5 * (est.width() - 1);
+  const double cy = 0.5 * (est.height() - 1);
+  const double corner = std::hypot(cx, cy);
+  const double limit = max_radius * (corner > 0.0 ? corner : 1.0);
+  double sq = 0.0;
+  std::size_t n = 0;
+  for (int y = 0; y < est.height(); ++y) {
+    for (int x = 0; x < est.width(); ++x) {
+      if (std::hypot(x - cx, y - cy) > limit) {
+        continue;
+      }
+      const double d = static_cast<double>(est(x, y)) - static_cast<double>(truth(x, y));
+      sq += d * d;
+      ++n;
+    }
+  }
+  return n > 0 ? 100.0 * std::sqrt(sq / static_cast<double>(n)) : 0.0;
+}
+
 Result<ExposureErrors> exposureErrors(std::span<const double> est_ms,
                                       std::span<const double> truth_ms) {
   if (est_ms.empty() || est_ms.size() != truth_ms.size()) {

@@ -13,7 +13,8 @@
 //             g(255) = 1 normalisation rests on the extrapolated top when nothing bright but
 //             the clip was seen.
 //   vignette  both scaled to a maximum of 1 (io::readVignette does that); RMSE over all pixels
-//             in % (of the maximum, 1).
+//             in % (of the maximum, 1); and over the pixels within the radius the estimate's
+//             samples reached, when it says (features seldom sit in the corners).
 //   exposure  the best global scale k, fitted in the log domain (mean of log(e_true / e_est)),
 //             then the RMSE of the ratio k e_est / e_true - 1 in %.
 //
@@ -47,6 +48,11 @@ Result<ResponseErrors> responseErrors(const io::InverseResponse& est,
 
 // RMSE in %. Input error when the sizes differ or an image is empty.
 Result<double> vignetteRmsePct(ImageView<const float> est, ImageView<const float> truth);
+// The same over the pixels within max_radius of the centre (R = 1 at the corner pixels'
+// centres, photometric/vignette.h): the radius an estimate's samples reached (calibration.json
+// vignette.observed_radius). Input error as above, or when max_radius is not in (0, 1].
+Result<double> vignetteRmseWithinPct(ImageView<const float> est, ImageView<const float> truth,
+                                     double max_radius);
 
 struct ExposureErrors {
   std::size_t count = 0;

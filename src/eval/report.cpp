@@ -81,6 +81,16 @@ Result<PhotometricReport> evaluatePhotometric(const PhotometricFolder& est,
           fmt::format("{} vs {}: {}", est.vignette_file, truth.vignette_file, v.error().message));
     }
     r.vignette_rmse_pct = *v;
+    if (est.observed_radius > 0.0) {
+      auto w =
+          vignetteRmseWithinPct(est.vignette->view(), truth.vignette->view(), est.observed_radius);
+      if (!w) {
+        return inputError(
+            fmt::format("{} vs {}: {}", est.vignette_file, truth.vignette_file, w.error().message));
+      }
+      r.vignette_rmse_observed_pct = *w;
+      r.vignette_observed_radius = est.observed_radius;
+    }
   } else {
     r.vignette_unavailable =
         est.vignette ? "no vignette.png in " + truth.dir : "no vignette.png in " + est.dir;
@@ -215,6 +225,11 @@ std::string formatTable(const EvalReport& report, const LoadedTrajectory& gt,
     }
     t.row("vignette rmse [%]", p.vignette_rmse_pct ? fmt::format("{:.4g}", *p.vignette_rmse_pct)
                                                    : "n/a: " + p.vignette_unavailable);
+    if (p.vignette_rmse_observed_pct) {
+      t.row("  within the observed radius [%]",
+            fmt::format("{:.4g} (R <= {:.2f})", *p.vignette_rmse_observed_pct,
+                        p.vignette_observed_radius));
+    }
     t.row("exposure ratio rmse [%]",
           p.exposure ? fmt::format("{:.4g} (max {:.4g}, {} frames, scale {})", p.exposure->rmse_pct,
                                    p.exposure->max_pct, p.exposure->count, num(p.exposure->scale))

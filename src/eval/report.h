@@ -35,6 +35,8 @@ struct PhotometricReport {
   std::optional<ResponseErrors> response;
   std::string response_unavailable;
   std::optional<double> vignette_rmse_pct;
+  std::optional<double> vignette_rmse_observed_pct;  // within the estimate's observed radius
+  double vignette_observed_radius = -1.0;
   std::string vignette_unavailable;
   std::optional<ExposureErrors> exposure;
   std::string exposure_unavailable;

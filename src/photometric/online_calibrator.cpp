@@ -204,6 +204,7 @@ bool OnlineCalibrator::estimate() {
   // (A vignette-only estimate is an attenuation of raw values, not of g: not used here.)
   ro.vignette = model_.has_estimate && !vignette_only_ ? model_.vignette : VignetteModel{};
   VignetteModel vignette = ro.vignette;
+  double vignette_radius = model_.has_estimate && !vignette_only_ ? model_.observed_radius : -1.0;
   stats_.response_pairs_order_rejected = countOrderRejectedSets(response_store_.sets, ro);
   std::optional<ResponseFit> best;
   for (int round = 0; round < std::max(config_.estimate_rounds, 1); ++round) {
@@ -229,6 +230,7 @@ bool OnlineCalibrator::estimate() {
       break;
     }
     vignette = v->model;
+    vignette_radius = v->observed_radius;
   }
   model_.response = best->response;
   model_.vignette = vignette;
@@ -238,6 +240,7 @@ bool OnlineCalibrator::estimate() {
   const ObservedLevels seen = observedResponseLevels(response_store_.sets, ro);
   model_.observed_min_level = seen.lo;
   model_.observed_max_level = seen.hi;
+  model_.observed_radius = vignette_radius;
   model_.has_estimate = true;
   ++stats_.estimates;
   return true;
@@ -259,6 +262,7 @@ bool OnlineCalibrator::estimateVignetteOnly() {
   }
   model_.response = linear_;
   model_.vignette = v->model;
+  model_.observed_radius = v->observed_radius;
   model_.observed_min_level = -1;
   model_.observed_max_level = -1;
   vignette_only_ = true;

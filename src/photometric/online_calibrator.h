@@ -134,6 +134,9 @@ struct CalibrationModel {
   // from a file that does not say).
   int observed_min_level = -1;
   int observed_max_level = -1;
+  // The radius the vignette fit's samples reached (VignetteFit::observed_radius); beyond it V
+  // is extrapolated. < 0: unknown.
+  double observed_radius = -1.0;
   bool has_estimate = false;  // false: nothing estimated or loaded yet (identity)
 };
 

@@ -1,6 +1,7 @@
 #include "photometric/vignette_estimation.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <vector>
 
@@ -19,6 +20,8 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
   }
   // Rows of the linear residual: a + A v, v = (v1, v2, v3), divided by (g1 + k g2) / 2.
   std::vector<Eigen::RowVector4d> rows;
+  constexpr int kRadiusBins = 200;
+  std::array<std::size_t, kRadiusBins + 1> radius_hist{};
   for (const PairSet& set : sets) {
     if (!set.hasRatio()) {
       continue;
@@ -29,6 +32,9 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
           !(static_cast<double>(std::abs(p.r1 - p.r2)) >= options.min_radial_displacement)) {
         continue;
       }
+      ++radius_hist[static_cast<std::size_t>(
+          std::clamp(static_cast<int>(static_cast<double>(std::max(p.r1, p.r2)) * kRadiusBins), 0,
+                     kRadiusBins))];
       const auto g1 = static_cast<double>(response.inverse(p.m1));
       const auto g2 = static_cast<double>(response.inverse(p.m2));
       const double kg2 = set.k * g2;
@@ -97,6 +103,15 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
     }
   }
   VignetteFit fit{model, rows.size(), r.cwiseAbs().mean()};
+  const std::size_t within = rows.size() - rows.size() / 100;  // 99 %
+  std::size_t count = 0;
+  for (int b = 0; b <= kRadiusBins; ++b) {
+    count += radius_hist[static_cast<std::size_t>(b)];
+    if (count >= within) {
+      fit.observed_radius = std::min(1.0, static_cast<double>(b + 1) / kRadiusBins);
+      break;
+    }
+  }
   return fit;
 }
 

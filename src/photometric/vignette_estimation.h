@@ -37,6 +37,10 @@ struct VignetteFit {
   VignetteModel model;
   std::size_t samples_used = 0;
   double mean_abs_residual = 0.0;  // relative units
+  // The radius (R = 1 at the corners) that 99 % of the usable samples' larger radius stays
+  // within (to 0.005): beyond it V is the polynomial's extrapolation. Features rarely sit in
+  // the corners (on `autoexp`: 0.69-0.79), where V falls most.
+  double observed_radius = 0.0;
 };
 
 // Uses PairSets with a known ratio (hasRatio()); NaN-ratio sets are skipped.

@@ -33,6 +33,9 @@ constexpr double kMaxResponseRmsePct = 5.0;
 // fix g only up to a scale and only where samples lie, so this is the part the data decide.
 constexpr double kMaxObservedResponseRmsePct = 1.0;
 constexpr double kMaxVignetteRmsePct = 2.5;
+// Within the radius the vignette's samples reached (0.80 here): measured 0.55 % (2026-12-24),
+// held to the 1 % bar.
+constexpr double kMaxObservedVignetteRmsePct = 1.0;
 constexpr double kMaxExposureRmsePct = 2.0;
 constexpr double kMaxRecheckMedianError = 0.01;
 
@@ -152,6 +155,12 @@ TEST_F(CalibrateCliAccuracy, WritesDsoReadableFilesCloseToTheTruth) {
   EXPECT_LT(seen[1].get<int>(), 200);
   EXPECT_THAT(o.out, HasSubstr("response observed on levels"));
   EXPECT_LE(e["response_rmse_observed_pct"].get<double>(), kMaxObservedResponseRmsePct);
+  // The vignette's samples reach R ~ 0.8 here, not the corners; within it the fit is closer.
+  const double radius = c["vignette"]["observed_radius"].get<double>();
+  EXPECT_GT(radius, 0.5);
+  EXPECT_LE(radius, 1.0);
+  EXPECT_THAT(o.out, HasSubstr("vignette observed out to R ="));
+  EXPECT_LE(e["vignette_rmse_observed_pct"].get<double>(), kMaxObservedVignetteRmsePct);
   EXPECT_LE(e["vignette_rmse_pct"].get<double>(), kMaxVignetteRmsePct);
   EXPECT_LE(e["exposure_rmse_pct"].get<double>(), kMaxExposureRmsePct);
   EXPECT_LE(c["recheck"]["median_error"].get<double>(), kMaxRecheckMedianError);
@@ -173,6 +182,9 @@ TEST_F(CalibrateCliAccuracy, WritesDsoReadableFilesCloseToTheTruth) {
   EXPECT_NEAR(j["photometric"]["response_rmse_observed_pct"].get<double>(),
               e["response_rmse_observed_pct"].get<double>(), 0.05);
   EXPECT_EQ(j["photometric"]["response_observed_levels"], seen);
+  EXPECT_NEAR(j["photometric"]["vignette_rmse_observed_pct"].get<double>(),
+              e["vignette_rmse_observed_pct"].get<double>(), 0.05);
+  EXPECT_DOUBLE_EQ(j["photometric"]["vignette_observed_radius"].get<double>(), radius);
   EXPECT_NEAR(j["photometric"]["vignette_rmse_pct"].get<double>(),
               e["vignette_rmse_pct"].get<double>(), 0.05);
 }

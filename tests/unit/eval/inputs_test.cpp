@@ -175,18 +175,23 @@ TEST(PhotometricFolders, LoadWhatIsThere) {
 
   EXPECT_EQ(est->observed_lo, -1);  // no calibration.json
   test::writeText(calib.file("calibration.json"),
-                  R"({"response": {"model": "emor", "observed_levels": [12, 171]}})");
+                  R"({"response": {"model": "emor", "observed_levels": [12, 171]},
+                      "vignette": {"v1": -0.3, "observed_radius": 0.78}})");
   auto seen = loadPhotometricEstimate(calib.path());
   ASSERT_TRUE(seen) << seen.error().message;
   EXPECT_EQ(seen->observed_lo, 12);
   EXPECT_EQ(seen->observed_hi, 171);
+  EXPECT_DOUBLE_EQ(seen->observed_radius, 0.78);
   test::writeText(calib.file("calibration.json"), R"({"response": {"observed_levels": null}})");
   auto unknown = loadPhotometricEstimate(calib.path());
   ASSERT_TRUE(unknown) << unknown.error().message;
   EXPECT_EQ(unknown->observed_lo, -1);
+  EXPECT_LT(unknown->observed_radius, 0.0);
   for (const char* broken : {R"({"response": {"observed_levels": [171, 12]}})",
                              R"({"response": {"observed_levels": [0, 300]}})",
-                             R"({"response": {"observed_levels": "12-171"}})", "{not json"}) {
+                             R"({"response": {"observed_levels": "12-171"}})",
+                             R"({"vignette": {"observed_radius": 1.5}})",
+                             R"({"vignette": {"observed_radius": "far"}})", "{not json"}) {
     test::writeText(calib.file("calibration.json"), broken);
     auto b = loadPhotometricEstimate(calib.path());
     ASSERT_FALSE(b) << broken;

@@ -166,6 +166,37 @@ TEST(Vignette, IdenticalIsZeroAndAKnownPatchGivesItsRmse) {
   EXPECT_NEAR(*r, 5.0, 1e-4);
 }
 
+TEST(Vignette, WithinARadiusCountsOnlyThePixelsInsideIt) {
+  // A 10 % error on the pixels beyond R = 0.8 only: none within 0.8, all of it within 1.
+  const ImageF32 v = radialVignette(64, 48);
+  ImageF32 e = radialVignette(64, 48);
+  const double cx = 31.5;
+  const double cy = 23.5;
+  const double corner = std::hypot(cx, cy);
+  std::size_t outside = 0;
+  for (int y = 0; y < 48; ++y) {
+    for (int x = 0; x < 64; ++x) {
+      if (std::hypot(x - cx, y - cy) > 0.8 * corner) {
+        e(x, y) -= 0.1F;
+        ++outside;
+      }
+    }
+  }
+  ASSERT_GT(outside, 0U);
+  auto inside = vignetteRmseWithinPct(e.view(), v.view(), 0.8);
+  ASSERT_TRUE(inside) << inside.error().message;
+  EXPECT_NEAR(*inside, 0.0, 1e-9);
+  auto whole = vignetteRmseWithinPct(e.view(), v.view(), 1.0);
+  ASSERT_TRUE(whole);
+  auto plain = vignetteRmsePct(e.view(), v.view());
+  ASSERT_TRUE(plain);
+  EXPECT_NEAR(*whole, *plain, 1e-6);  // R <= 1 is every pixel
+  EXPECT_NEAR(*plain, 10.0 * std::sqrt(static_cast<double>(outside) / (64.0 * 48.0)), 1e-3);
+  EXPECT_FALSE(vignetteRmseWithinPct(e.view(), v.view(), 0.0));
+  EXPECT_FALSE(vignetteRmseWithinPct(e.view(), v.view(), 1.5));
+  EXPECT_FALSE(vignetteRmseWithinPct(e.view(), radialVignette(32, 24).view(), 0.8));
+}
+
 TEST(Vignette, SizesMustMatch) {
   const ImageF32 a = radialVignette(64, 48);
   const ImageF32 b = radialVignette(32, 48);

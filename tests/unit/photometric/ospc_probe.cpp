@@ -179,7 +179,8 @@ int main(int argc, char** argv) {
           cur.push_back({t.track_id, {t.x, t.y}});
           for (const auto& p : prev_tracks) {
             if (p.first == t.track_id) {
-              disp.push_back(static_cast<double>(std::hypot(t.x - p.second.first, t.y - p.second.second)));
+              disp.push_back(
+                  static_cast<double>(std::hypot(t.x - p.second.first, t.y - p.second.second)));
               break;
             }
           }
@@ -234,6 +235,13 @@ int main(int argc, char** argv) {
     std::printf("observed levels %d-%d: response %.2f %% (best scale)\n",
                 cal.model().observed_min_level, cal.model().observed_max_level,
                 ro ? ro->rmse_observed_pct : -1.0);
+  }
+  if (cal.model().observed_radius > 0.0) {
+    const ImageF32 ve = ph::vignetteImage(cal.model().vignette, w, h);
+    const ImageF32 vt = ph::vignetteImage(truth_v, w, h);
+    auto vw = eval::vignetteRmseWithinPct(ve.view(), vt.view(), cal.model().observed_radius);
+    std::printf("observed radius %.3f: vignette %.2f %%\n", cal.model().observed_radius,
+                vw ? *vw : -1.0);
   }
 
   // Sample diagnostics: m2 measured vs the m2 the truth predicts from m1.
@@ -394,6 +402,44 @@ int main(int argc, char** argv) {
       auto v2 = ph::estimateVignette(sets, truth_g, cc.vignette);
       if (v2) {
         report("vig fit stored, true g", truth_g, v2->model);
+      }
+      // Which radii the vignette samples reach, and the error within / beyond them.
+      std::vector<double> radii;
+      for (const ph::PairSet& set : sets) {
+        for (const ph::PixelPair& p : set.pairs) {
+          radii.push_back(static_cast<double>(std::max(p.r1, p.r2)));
+        }
+      }
+      if (!radii.empty()) {
+        std::sort(radii.begin(), radii.end());
+        const auto pct = [&](double q) {
+          return radii[std::min(radii.size() - 1,
+                                static_cast<std::size_t>(q * static_cast<double>(radii.size())))];
+        };
+        const double r99 = pct(0.99);
+        const auto vv = [&](const ph::VignetteModel& est, double rmax, bool inside) {
+          double sq = 0;
+          for (int i = 0; i <= 1000; ++i) {
+            const double r = i / 1000.0;
+            if ((r <= rmax) != inside)
+              continue;
+            const double d = est(r) - truth_v(r);
+            // area weight ~ r (radial profile of a disc; the corners are sparser)
+            sq += d * d * r;
+          }
+          double wsum = 0;
+          for (int i = 0; i <= 1000; ++i) {
+            const double r = i / 1000.0;
+            if ((r <= rmax) == inside)
+              wsum += r;
+          }
+          return wsum > 0 ? 100.0 * std::sqrt(sq / wsum) : 0.0;
+        };
+        std::printf(
+            "vig radii p50 %.2f p90 %.2f p99 %.2f max %.2f; estimate RMS(r-weighted) "
+            "inside p99 %.2f %% beyond %.2f %%\n",
+            pct(0.5), pct(0.9), r99, radii.back(), vv(cal.model().vignette, r99, true),
+            vv(cal.model().vignette, r99, false));
       }
     }
   }

@@ -2,6 +2,9 @@
 // R in [0, 1] <= 1 %), a physical model on any input, errors on degenerate input.
 #include "photometric/vignette_estimation.h"
 
+#include <algorithm>
+#include <vector>
+
 #include <gtest/gtest.h>
 
 #include "synthetic.h"
@@ -36,6 +39,33 @@ TEST(VignetteEstimation, RecoversPhysicalVignettesWithTheTrueResponse) {
                 fit->model.v2, fit->model.v3);
     EXPECT_LE(rmse, 0.01) << "truth " << t;
   }
+}
+
+// observed_radius: how far out the samples reach (99 % of them), so that a caller can say
+// where V is extrapolated.
+TEST(VignetteEstimation, SaysHowFarOutItsSamplesReach) {
+  const Response response = Response::builtin();
+  const VignetteModel truth{-0.5, 0.1, -0.05};
+  const auto data = makePairs(response, truth, vignettePairs(21));
+  auto all = estimateVignette(data.sets, response);
+  ASSERT_TRUE(all) << all.error().message;
+  EXPECT_GE(all->observed_radius, 0.95);  // radii drawn over [0, 1]
+  EXPECT_LE(all->observed_radius, 1.0);
+  // The same samples without those beyond R = 0.6 (as if no feature sat near the corners).
+  std::vector<std::vector<PixelPair>> kept(data.sets.size());
+  std::vector<PairSet> inner = data.sets;
+  for (std::size_t i = 0; i < data.sets.size(); ++i) {
+    for (const PixelPair& p : data.sets[i].pairs) {
+      if (std::max(p.r1, p.r2) <= 0.6F) {
+        kept[i].push_back(p);
+      }
+    }
+    inner[i].pairs = kept[i];
+  }
+  auto part = estimateVignette(inner, response);
+  ASSERT_TRUE(part) << part.error().message;
+  EXPECT_LE(part->observed_radius, 0.6 + 0.005);
+  EXPECT_GE(part->observed_radius, 0.55);
 }
 
 TEST(VignetteEstimation, NoVignetteGivesAFlatModel) {
