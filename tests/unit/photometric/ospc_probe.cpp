@@ -19,6 +19,7 @@
 #include "photometric/online_calibrator.h"
 #include "photometric/response.h"
 #include "photometric/response_estimation.h"
+#include "photometric/vignette.h"
 #include "photometric/vignette_estimation.h"
 #include "sim/simulator.h"
 #include "slam/features/feature_tracker.h"
@@ -142,6 +143,8 @@ int main(int argc, char** argv) {
   // Per-frame blur length estimate (px): median track displacement to the previous frame times
   // exposure / frame period (filled by the first pass).
   std::vector<double> blur_px(static_cast<std::size_t>(frames), 0.0);
+  std::vector<double> track_radii;  // R of every track of the first pass (the features' reach)
+  const ph::RadiusMap radius_of(w, h);
   const auto run = [&](const ph::CalibrationModel* start, ph::OnlineCalibrator& cal) {
     std::vector<std::pair<std::uint64_t, std::pair<float, float>>> prev_tracks;
     features::TrackerConfig tc;
@@ -177,6 +180,9 @@ int main(int argc, char** argv) {
         for (const auto& t : *tracks) {
           f.tracks.push_back({t.track_id, t.x, t.y, t.level});
           cur.push_back({t.track_id, {t.x, t.y}});
+          if (start == nullptr) {
+            track_radii.push_back(radius_of(static_cast<double>(t.x), static_cast<double>(t.y)));
+          }
           for (const auto& p : prev_tracks) {
             if (p.first == t.track_id) {
               disp.push_back(
@@ -228,6 +234,20 @@ int main(int argc, char** argv) {
               cs.input, cs.border, cs.displacement_outliers, cs.direction_outliers,
               cs.black_or_saturated, cs.order_contradictions, cs.out_of_capacity, cs.accepted);
   std::printf("refine failures %zu not flat %zu\n", cs.refine_failures, cs.not_flat);
+  if (!track_radii.empty()) {
+    std::sort(track_radii.begin(), track_radii.end());
+    const auto q = [&](double f) {
+      return track_radii[std::min(
+          track_radii.size() - 1,
+          static_cast<std::size_t>(f * static_cast<double>(track_radii.size())))];
+    };
+    std::size_t beyond = 0;
+    for (double r : track_radii)
+      beyond += r > 0.8 ? 1 : 0;
+    std::printf("track radii p50 %.2f p90 %.2f p99 %.2f max %.2f; beyond 0.8: %.2f %%\n", q(0.5),
+                q(0.9), q(0.99), track_radii.back(),
+                100.0 * static_cast<double>(beyond) / static_cast<double>(track_radii.size()));
+  }
   report("estimate", cal.model().response, cal.model().vignette);
   if (cal.model().observed_min_level >= 0) {
     auto ro = eval::responseErrors(cal.model().response.pcalib(), truth_g.pcalib(),
