@@ -413,9 +413,9 @@ Result<PhotometricFolder> loadPhotometricEstimate(const std::string& dir) {
       if (seen != response->end() && !seen->is_null()) {
         if (!seen->is_array() || seen->size() != 2 || !(*seen)[0].is_number_integer() ||
             !(*seen)[1].is_number_integer() || (*seen)[0].get<int>() < 0 ||
-            (*seen)[0].get<int>() >= (*seen)[1].get<int>() || (*seen)[1].get<int>() > 255) {
+            (*seen)[0].get<int>() > (*seen)[1].get<int>() || (*seen)[1].get<int>() > 255) {
           return inputError(calibration +
-                            ": response.observed_levels: expected [lo, hi], 0 <= lo < hi <= 255");
+                            ": response.observed_levels: expected [lo, hi], 0 <= lo <= hi <= 255");
         }
         f.observed_lo = (*seen)[0].get<int>();
         f.observed_hi = (*seen)[1].get<int>();

@@ -64,7 +64,10 @@ Result<PhotometricReport> evaluatePhotometric(const PhotometricFolder& est,
                                               std::int64_t max_dt_ns) {
   PhotometricReport r;
   if (est.response && truth.response) {
-    auto e = responseErrors(*est.response, *truth.response, est.observed_lo, est.observed_hi);
+    // A range of one level says nothing about the curve's shape: scored as no range.
+    const bool range = est.observed_lo >= 0 && est.observed_hi > est.observed_lo;
+    auto e = responseErrors(*est.response, *truth.response, range ? est.observed_lo : -1,
+                            range ? est.observed_hi : -1);
     if (!e) {
       return inputError(
           fmt::format("{} vs {}: {}", est.response_file, truth.response_file, e.error().message));
