@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <string>
 
 #include <fmt/format.h>
@@ -90,26 +91,12 @@ Result<ResponseErrors> responseErrors(const io::InverseResponse& est,
   return r;
 }
 
-Result<double> vignetteRmsePct(ImageView<const float> est, ImageView<const float> truth) {
-  if (est.empty() || truth.empty()) {
-    return inputError("vignette: empty image");
-  }
-  if (est.width() != truth.width() || est.height() != truth.height()) {
-    return inputError(fmt::format("vignette: the estimate is {}x{} but the truth is {}x{}",
-                                  est.width(), est.height(), truth.width(), truth.height()));
-  }
-  double sq = 0.0;
-  for (int y = 0; y < est.height(); ++y) {
-    for (int x = 0; x < est.width(); ++x) {
-      const double d = static_cast<double>(est(x, y)) - static_cast<double>(truth(x, y));
-      sq += d * d;
-    }
-  }
-  return 100.0 * std::sqrt(sq / static_cast<double>(est.pixelCount()));
-}
+namespace {
 
-Result<double> vignetteRmseWithinPct(ImageView<const float> est, ImageView<const float> truth,
-                                     double max_radius) {
+// RMSE in % over every pixel, or over those within max_radius (R as photometric/vignette.h
+// defines it: 1 at the corner pixels' centres; eval does not depend on the photometric library).
+Result<double> vignetteRmse(ImageView<const float> est, ImageView<const float> truth,
+                            std::optional<double> max_radius) {
   if (est.empty() || truth.empty()) {
     return inputError("vignette: empty image");
   }
@@ -117,19 +104,18 @@ Result<double> vignetteRmseWithinPct(ImageView<const float> est, ImageView<const
     return inputError(fmt::format("vignette: the estimate is {}x{} but the truth is {}x{}",
                                   est.width(), est.height(), truth.width(), truth.height()));
   }
-  if (!(max_radius > 0.0 && max_radius <= 1.0)) {
-    return inputError(fmt::format("vignette: observed radius {} is not in (0, 1]", max_radius));
+  if (max_radius && !(*max_radius > 0.0 && *max_radius <= 1.0)) {
+    return inputError(fmt::format("vignette: observed radius {} is not in (0, 1]", *max_radius));
   }
-  // R as photometric/vignette.h defines it (eval does not depend on the photometric library).
   const double cx = 0.5 * (est.width() - 1);
   const double cy = 0.5 * (est.height() - 1);
   const double corner = std::hypot(cx, cy);
-  const double limit = max_radius * (corner > 0.0 ? corner : 1.0);
+  const double limit = max_radius ? *max_radius * (corner > 0.0 ? corner : 1.0) : 0.0;
   double sq = 0.0;
   std::size_t n = 0;
   for (int y = 0; y < est.height(); ++y) {
     for (int x = 0; x < est.width(); ++x) {
-      if (std::hypot(x - cx, y - cy) > limit) {
+      if (max_radius && std::hypot(x - cx, y - cy) > limit) {
         continue;
       }
       const double d = static_cast<double>(est(x, y)) - static_cast<double>(truth(x, y));
@@ -138,6 +124,17 @@ Result<double> vignetteRmseWithinPct(ImageView<const float> est, ImageView<const
     }
   }
   return n > 0 ? 100.0 * std::sqrt(sq / static_cast<double>(n)) : 0.0;
+}
+
+}  // namespace
+
+Result<double> vignetteRmsePct(ImageView<const float> est, ImageView<const float> truth) {
+  return vignetteRmse(est, truth, std::nullopt);
+}
+
+Result<double> vignetteRmseWithinPct(ImageView<const float> est, ImageView<const float> truth,
+                                     double max_radius) {
+  return vignetteRmse(est, truth, max_radius);
 }
 
 Result<ExposureErrors> exposureErrors(std::span<const double> est_ms,
