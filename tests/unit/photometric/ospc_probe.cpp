@@ -79,6 +79,7 @@ int main(int argc, char** argv) {
     std::printf("\n");
   }
   auto basis = ph::readInvEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/invemor.txt");
+  const auto fwd = ph::readEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt");
   ph::CalibratorConfig cc;
   cc.width = w;
   cc.height = h;
@@ -362,22 +363,23 @@ int main(int argc, char** argv) {
             noisy_sets[i] = sets[i];
             noisy_sets[i].pairs = noisy[i];
           }
-          auto fwdn = ph::readEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt");
-          auto fs = ph::estimateForwardEmorResponse(noisy_sets, *fwdn, cc.response);
+          if (!fwd) {
+            break;
+          }
+          auto fs = ph::estimateForwardEmorResponse(noisy_sets, *fwd, cc.response);
           char name[64];
           std::snprintf(name, sizeof name, "FWD truth m2 + noise %.0f", sigma);
           if (fs)
             report(name, fs->response, truth_v);
         }
       }
-      auto fwdb = ph::readEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt");
-      for (int part = 0; part < 3 && fwdb; ++part) {
+      for (int part = 0; part < 3 && fwd; ++part) {
         std::vector<ph::PairSet> sub;
         const std::size_t a = by_blur.size() * static_cast<std::size_t>(part) / 3;
         const std::size_t b = by_blur.size() * static_cast<std::size_t>(part + 1) / 3;
         for (std::size_t i = a; i < b; ++i)
           sub.push_back(sets[by_blur[i].second]);
-        auto fs = ph::estimateForwardEmorResponse(sub, *fwdb, cc.response);
+        auto fs = ph::estimateForwardEmorResponse(sub, *fwd, cc.response);
         char name[64];
         std::snprintf(name, sizeof name, "FWD blur third %d (<=%.1f)", part,
                       b > a ? by_blur[b - 1].first : 0.0);
@@ -395,7 +397,6 @@ int main(int argc, char** argv) {
       for (int b : khist)
         std::printf(" %d", b);
       std::printf("\n");
-      auto fwd = ph::readEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt");
       if (fwd) {
         auto f1 = ph::estimateForwardEmorResponse(novig_sets, *fwd, cc.response);
         if (f1)
@@ -438,20 +439,16 @@ int main(int argc, char** argv) {
         };
         const double r99 = pct(0.99);
         const auto vv = [&](const ph::VignetteModel& est, double rmax, bool inside) {
+          // Radial profile weighted by r (a disc's area; the corners are sparser).
           double sq = 0;
+          double wsum = 0;
           for (int i = 0; i <= 1000; ++i) {
             const double r = i / 1000.0;
             if ((r <= rmax) != inside)
               continue;
             const double d = est(r) - truth_v(r);
-            // area weight ~ r (radial profile of a disc; the corners are sparser)
             sq += d * d * r;
-          }
-          double wsum = 0;
-          for (int i = 0; i <= 1000; ++i) {
-            const double r = i / 1000.0;
-            if ((r <= rmax) == inside)
-              wsum += r;
+            wsum += r;
           }
           return wsum > 0 ? 100.0 * std::sqrt(sq / wsum) : 0.0;
         };
