@@ -286,6 +286,9 @@ int runCalibrate(const CalibrateArgs& a) {
     std::printf("  vignette observed out to R = %.2f (1 = the corners); beyond, extrapolated\n",
                 fitted.observed_radius);
   }
+  if (fitted.vignette_terms == 2) {
+    std::printf("  vignette fitted with 2 terms (v3 = 0): the samples stop short of the corners\n");
+  }
   if (truth) {
     const json& e = extra["truth_errors"];
     std::printf("  vs truth: response RMSE %.3f %%, vignette RMSE %.3f %%, exposure RMSE %.3f %%\n",

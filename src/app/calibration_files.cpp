@@ -167,7 +167,9 @@ json calibrationJson(const ph::OnlineCalibrator& cal, int width, int height) {
         {"v3", m.vignette.v3},
         {"corner", m.vignette(1.0)},
         // The radius the fit's samples reached; beyond it V is the polynomial's extrapolation.
-        {"observed_radius", m.observed_radius >= 0.0 ? json(m.observed_radius) : json()}}},
+        {"observed_radius", m.observed_radius >= 0.0 ? json(m.observed_radius) : json()},
+        // 2: the samples stopped short of the corners, so R^6 was not fitted (v3 = 0).
+        {"terms", m.vignette_terms > 0 ? json(m.vignette_terms) : json()}}},
       {"validation",
        {{"last_error", s.last_validation_error},
         {"median_error", s.median_validation_error},
@@ -278,6 +280,10 @@ Result<std::optional<ph::CalibrationModel>> readSavedCalibration(const std::stri
   if (v.contains("observed_radius") && v["observed_radius"].is_number() &&
       v["observed_radius"].get<double>() > 0.0 && v["observed_radius"].get<double>() <= 1.0) {
     m.observed_radius = v["observed_radius"].get<double>();
+  }
+  if (v.contains("terms") && v["terms"].is_number_integer() &&
+      (v["terms"].get<int>() == 3 || (v["terms"].get<int>() == 2 && m.vignette.v3 == 0.0))) {
+    m.vignette_terms = v["terms"].get<int>();
   }
   if (!m.vignette.physical()) {
     return inputError(json_path +

@@ -205,6 +205,7 @@ bool OnlineCalibrator::estimate() {
   ro.vignette = model_.has_estimate && !vignette_only_ ? model_.vignette : VignetteModel{};
   VignetteModel vignette = ro.vignette;
   double vignette_radius = model_.has_estimate && !vignette_only_ ? model_.observed_radius : -1.0;
+  int vignette_terms = model_.has_estimate && !vignette_only_ ? model_.vignette_terms : 0;
   stats_.response_pairs_order_rejected = countOrderRejectedSets(response_store_.sets, ro);
   std::optional<ResponseFit> best;
   for (int round = 0; round < std::max(config_.estimate_rounds, 1); ++round) {
@@ -231,6 +232,7 @@ bool OnlineCalibrator::estimate() {
     }
     vignette = v->model;
     vignette_radius = v->observed_radius;
+    vignette_terms = v->terms;
   }
   model_.response = best->response;
   model_.vignette = vignette;
@@ -241,6 +243,7 @@ bool OnlineCalibrator::estimate() {
   model_.observed_min_level = seen.lo;
   model_.observed_max_level = seen.hi;
   model_.observed_radius = vignette_radius;
+  model_.vignette_terms = vignette_terms;
   model_.has_estimate = true;
   ++stats_.estimates;
   return true;
@@ -263,6 +266,7 @@ bool OnlineCalibrator::estimateVignetteOnly() {
   model_.response = linear_;
   model_.vignette = v->model;
   model_.observed_radius = v->observed_radius;
+  model_.vignette_terms = v->terms;
   model_.observed_min_level = -1;
   model_.observed_max_level = -1;
   vignette_only_ = true;

@@ -137,6 +137,8 @@ struct CalibrationModel {
   // The radius the vignette fit's samples reached (VignetteFit::observed_radius); beyond it V
   // is extrapolated. < 0: unknown.
   double observed_radius = -1.0;
+  // VignetteFit::terms: 3, or 2 when the samples stopped short of the corners (v3 = 0). 0: unknown.
+  int vignette_terms = 0;
   bool has_estimate = false;  // false: nothing estimated or loaded yet (identity)
 };
 

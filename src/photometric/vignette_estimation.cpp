@@ -15,7 +15,8 @@ namespace lumaslam::photometric {
 Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Response& response,
                                      const VignetteEstimationOptions& options) {
   if (!(options.min_value < options.max_value) || options.irls_iterations < 1 ||
-      options.grid_points < 2 || !(options.min_corner > 0.0 && options.min_corner < 0.9)) {
+      options.grid_points < 2 || !(options.min_corner > 0.0 && options.min_corner < 0.9) ||
+      !(options.full_model_radius >= 0.0)) {
     return usageError("vignette estimation: bad options");
   }
   // Rows of the linear residual: a + A v, v = (v1, v2, v3), divided by (g1 + k g2) / 2.
@@ -53,28 +54,42 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
         "radial displacement >= {} and unsaturated values",
         rows.size(), options.min_samples, options.min_radial_displacement));
   }
+  // How far out the samples reach: 99 % of them within observed_radius.
+  double observed_radius = 0.0;
+  const std::size_t within = rows.size() - rows.size() / 100;
+  std::size_t count = 0;
+  for (int b = 0; b <= kRadiusBins; ++b) {
+    count += radius_hist[static_cast<std::size_t>(b)];
+    if (count >= within) {
+      observed_radius = std::min(1.0, static_cast<double>(b + 1) / kRadiusBins);
+      break;
+    }
+  }
+  const Eigen::Index terms = observed_radius >= options.full_model_radius ? 3 : 2;
   const auto n = static_cast<Eigen::Index>(rows.size());
-  Eigen::MatrixXd A(n, 3);
+  Eigen::MatrixXd A(n, terms);
   Eigen::VectorXd a(n);
   for (Eigen::Index i = 0; i < n; ++i) {
     const auto& row = rows[static_cast<std::size_t>(i)];
     a[i] = row[0];
-    A.row(i) = row.tail<3>();
+    A.row(i) = row.segment(1, terms);
   }
   // Constraints C v <= d: V'(R) / (2R) = v1 + 2 v2 s + 3 v3 s^2 <= 0 for s = R^2 on a grid, and
-  // -(v1 + v2 + v3) <= 1 - min_corner (V(1) >= min_corner).
+  // -(v1 + v2 + v3) <= 1 - min_corner (V(1) >= min_corner); the v3 column only with three terms.
   const int m = options.grid_points;
-  Eigen::MatrixXd C(m + 1, 3);
+  Eigen::MatrixXd C(m + 1, terms);
   Eigen::VectorXd d(m + 1);
   for (int i = 0; i < m; ++i) {
     const double s = static_cast<double>(i) / (m - 1);
-    C.row(i) << 1.0, 2.0 * s, 3.0 * s * s;
+    const Eigen::RowVector3d row(1.0, 2.0 * s, 3.0 * s * s);
+    C.row(i) = row.head(terms);
     d[i] = 0.0;
   }
-  C.row(m) << -1.0, -1.0, -1.0;
+  C.row(m).setConstant(-1.0);
   d[m] = 1.0 - options.min_corner;
   // Strictly feasible start: V = 1 - 0.01 R^2.
-  const Eigen::Vector3d start(-0.01, 0.0, 0.0);
+  Eigen::VectorXd start = Eigen::VectorXd::Zero(terms);
+  start[0] = -0.01;
   Eigen::VectorXd v = start;
   Eigen::VectorXd w = Eigen::VectorXd::Ones(n);
   Eigen::VectorXd r(n);
@@ -93,25 +108,19 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
       w[i] = 1.0 / std::max(std::abs(r[i]), options.l1_epsilon);
     }
   }
-  VignetteModel model{v[0], v[1], v[2]};
+  const auto model_of = [terms](const Eigen::VectorXd& x) {
+    return VignetteModel{x[0], x[1], terms == 3 ? x[2] : 0.0};
+  };
+  VignetteModel model = model_of(v);
   // The grid bounds V' only at its points; blend towards the strictly physical start if needed.
   for (const double alpha : {0.0, 1e-3, 1e-2, 1e-1, 1.0}) {
-    const Eigen::Vector3d blended = (1.0 - alpha) * v + alpha * start;
-    model = VignetteModel{blended[0], blended[1], blended[2]};
+    model = model_of((1.0 - alpha) * v + alpha * start);
     if (model.physical()) {
       break;
     }
   }
-  VignetteFit fit{model, rows.size(), r.cwiseAbs().mean()};
-  const std::size_t within = rows.size() - rows.size() / 100;  // 99 %
-  std::size_t count = 0;
-  for (int b = 0; b <= kRadiusBins; ++b) {
-    count += radius_hist[static_cast<std::size_t>(b)];
-    if (count >= within) {
-      fit.observed_radius = std::min(1.0, static_cast<double>(b + 1) / kRadiusBins);
-      break;
-    }
-  }
+  VignetteFit fit{model, rows.size(), r.cwiseAbs().mean(), observed_radius,
+                  static_cast<int>(terms)};
   return fit;
 }
 

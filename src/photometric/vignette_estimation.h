@@ -10,6 +10,13 @@
 // linear constraints (log barrier, strictly feasible iterates), and a final check pulls the
 // result towards a strictly physical model should the grid miss a violation between its points.
 //
+// The R^6 term is fitted only when the samples reach the corners (observed_radius >= the
+// option full_model_radius); otherwise v3 = 0 and the QP is over (v1, v2) alone. Where the samples
+// stop short (tracked features rarely sit in the corners: 99 % of them within R = 0.70-0.80 on
+// `autoexp`), the third term is decided by noise and extrapolates wildly beyond the samples; the
+// two-term model gives up the exactness of a three-term truth for a bounded extrapolation.
+// Measured in docs/CALIBRATION.md ("Vignette model order").
+//
 // Thread-safety: pure function.
 
 #include <cstddef>
@@ -31,6 +38,8 @@ struct VignetteEstimationOptions {
   double min_corner = 0.02;  // V(1) >= this
   int grid_points = 256;     // R^2 grid for the monotonicity constraints
   std::size_t min_samples = 100;
+  // Fit v3 only when observed_radius >= this; 0 always fits all three terms, > 1 never does.
+  double full_model_radius = 0.9;
 };
 
 struct VignetteFit {
@@ -41,6 +50,7 @@ struct VignetteFit {
   // within (to 0.005): beyond it V is the polynomial's extrapolation. Features rarely sit in
   // the corners (on `autoexp`: 0.69-0.79), where V falls most.
   double observed_radius = 0.0;
+  int terms = 3;  // 3, or 2 when the samples did not reach full_model_radius (v3 = 0)
 };
 
 // Uses PairSets with a known ratio (hasRatio()); NaN-ratio sets are skipped.

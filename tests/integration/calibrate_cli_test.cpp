@@ -29,12 +29,15 @@ using ::testing::HasSubstr;
 // validated). The response is NOT at the 1 % bar of DESIGN.md §9 (docs/CALIBRATION.md, issue 5).
 constexpr double kMaxResponseRmsePct = 5.0;
 // On the levels the fit observed (calibration.json's response.observed_levels; 15-168 here),
-// after the best scale: measured 0.49 % (2026-12-24). Held to DESIGN.md's 1 % bar: ratio pairs
-// fix g only up to a scale and only where samples lie, so this is the part the data decide.
+// after the best scale: measured 0.49 % (2026-12-24; whole range 3.8 %). Held to DESIGN.md's 1 %
+// bar: ratio pairs fix g only up to a scale and only where samples lie, so this is the part the
+// data decide.
 constexpr double kMaxObservedResponseRmsePct = 1.0;
-constexpr double kMaxVignetteRmsePct = 2.5;
-// Within the radius the vignette's samples reached (0.80 here): measured 0.55 % (2026-12-24),
-// held to the 1 % bar.
+// Whole image, with two terms since the samples stop at R = 0.80 (VignetteEstimationOptions::
+// full_model_radius): measured 0.27 % (2026-12-24; 1.29 % with the R^6 term), held to the 1 % bar.
+constexpr double kMaxVignetteRmsePct = 1.0;
+// Within the radius the vignette's samples reached (0.80 here): measured 0.24 % (2026-12-24;
+// 0.55 % with the R^6 term), held to the 1 % bar.
 constexpr double kMaxObservedVignetteRmsePct = 1.0;
 constexpr double kMaxExposureRmsePct = 2.0;
 constexpr double kMaxRecheckMedianError = 0.01;
@@ -160,6 +163,11 @@ TEST_F(CalibrateCliAccuracy, WritesDsoReadableFilesCloseToTheTruth) {
   EXPECT_GT(radius, 0.5);
   EXPECT_LE(radius, 1.0);
   EXPECT_THAT(o.out, HasSubstr("vignette observed out to R ="));
+  // Short of the corners R^6 is not fitted (VignetteEstimationOptions::full_model_radius).
+  ASSERT_LT(radius, 0.9);
+  EXPECT_EQ(c["vignette"]["terms"], 2);
+  EXPECT_EQ(c["vignette"]["v3"].get<double>(), 0.0);
+  EXPECT_THAT(o.out, HasSubstr("vignette fitted with 2 terms"));
   EXPECT_LE(e["vignette_rmse_observed_pct"].get<double>(), kMaxObservedVignetteRmsePct);
   EXPECT_LE(e["vignette_rmse_pct"].get<double>(), kMaxVignetteRmsePct);
   EXPECT_LE(e["exposure_rmse_pct"].get<double>(), kMaxExposureRmsePct);

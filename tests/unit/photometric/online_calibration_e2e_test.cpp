@@ -92,10 +92,11 @@ E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "auto
 
 TEST(OnlineCalibrationAccuracy, AutoExposureSequenceAgainstTruth) {
   const E2eResult r = runSequence(1, 360);
-  // Measured 2026-12-14 with flat sampling: response 4.0 %, vignette 2.4 %, not validated
-  // within the 360 frames (before it: 5.5 %, 4.75 %; before the LK refinement ~20 %).
+  // Measured 2026-12-24 with the two-term vignette (its samples stop short of the corners):
+  // response 4.1 %, vignette 1.2 %, not validated within the 360 frames (with the R^6 term:
+  // 4.0 %, 2.4 %; before flat sampling: 5.5 %, 4.75 %; before the LK refinement ~20 %).
   EXPECT_LE(r.response_pct, 5.5);
-  EXPECT_LE(r.vignette_pct, 3.5);
+  EXPECT_LE(r.vignette_pct, 2.0);
 }
 
 // At a fixed exposure no response pair exists (k = 1 everywhere), so the response is not

@@ -3,6 +3,8 @@
 #include "photometric/vignette_estimation.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -41,6 +43,34 @@ TEST(VignetteEstimation, RecoversPhysicalVignettesWithTheTrueResponse) {
   }
 }
 
+// The same pair sets without the samples beyond max_radius (as if no feature sat near the
+// corners). `kept` holds the pairs the returned sets point into.
+std::vector<PairSet> within(const std::vector<PairSet>& sets, float max_radius,
+                            std::vector<std::vector<PixelPair>>& kept) {
+  kept.assign(sets.size(), {});
+  std::vector<PairSet> inner = sets;
+  for (std::size_t i = 0; i < sets.size(); ++i) {
+    for (const PixelPair& p : sets[i].pairs) {
+      if (std::max(p.r1, p.r2) <= max_radius) {
+        kept[i].push_back(p);
+      }
+    }
+    inner[i].pairs = kept[i];
+  }
+  return inner;
+}
+
+// RMSE of V between two models over R in [0, max_radius].
+double rmseWithin(const VignetteModel& a, const VignetteModel& b, double max_radius) {
+  constexpr int kSteps = 600;
+  double s = 0.0;
+  for (int i = 0; i <= kSteps; ++i) {
+    const double e = a(max_radius * i / kSteps) - b(max_radius * i / kSteps);
+    s += e * e;
+  }
+  return std::sqrt(s / (kSteps + 1));
+}
+
 // observed_radius: how far out the samples reach (99 % of them), so that a caller can say
 // where V is extrapolated.
 TEST(VignetteEstimation, SaysHowFarOutItsSamplesReach) {
@@ -51,21 +81,47 @@ TEST(VignetteEstimation, SaysHowFarOutItsSamplesReach) {
   ASSERT_TRUE(all) << all.error().message;
   EXPECT_GE(all->observed_radius, 0.95);  // radii drawn over [0, 1]
   EXPECT_LE(all->observed_radius, 1.0);
-  // The same samples without those beyond R = 0.6 (as if no feature sat near the corners).
-  std::vector<std::vector<PixelPair>> kept(data.sets.size());
-  std::vector<PairSet> inner = data.sets;
-  for (std::size_t i = 0; i < data.sets.size(); ++i) {
-    for (const PixelPair& p : data.sets[i].pairs) {
-      if (std::max(p.r1, p.r2) <= 0.6F) {
-        kept[i].push_back(p);
-      }
-    }
-    inner[i].pairs = kept[i];
-  }
-  auto part = estimateVignette(inner, response);
+  std::vector<std::vector<PixelPair>> kept;
+  auto part = estimateVignette(within(data.sets, 0.6F, kept), response);
   ASSERT_TRUE(part) << part.error().message;
   EXPECT_LE(part->observed_radius, 0.6 + 0.005);
   EXPECT_GE(part->observed_radius, 0.55);
+}
+
+// R^6 is fitted only when the samples reach full_model_radius; short of it v3 = 0 and the two
+// terms left still fit where the samples are (the truth's own R^6 is small there).
+TEST(VignetteEstimation, FitsTheR6TermOnlyWhenTheSamplesReachTheCorners) {
+  const Response response = Response::builtin();
+  const VignetteModel truth{-0.5, 0.1, -0.05};
+  const auto data = makePairs(response, truth, vignettePairs(22));
+  auto all = estimateVignette(data.sets, response);
+  ASSERT_TRUE(all) << all.error().message;
+  EXPECT_EQ(all->terms, 3);
+  EXPECT_NE(all->model.v3, 0.0);
+  EXPECT_LE(vignetteRmse(all->model, truth), 0.01);
+
+  std::vector<std::vector<PixelPair>> kept;
+  const std::vector<PairSet> inner = within(data.sets, 0.75F, kept);
+  auto two = estimateVignette(inner, response);
+  ASSERT_TRUE(two) << two.error().message;
+  EXPECT_LT(two->observed_radius, VignetteEstimationOptions{}.full_model_radius);
+  EXPECT_EQ(two->terms, 2);
+  EXPECT_EQ(two->model.v3, 0.0);
+  EXPECT_TRUE(two->model.physical());
+  const double inside = rmseWithin(two->model, truth, two->observed_radius);
+  std::printf("2 terms within R <= %.2f: RMSE %.3f %%, whole range %.3f %%\n", two->observed_radius,
+              100.0 * inside, 100.0 * vignetteRmse(two->model, truth));
+  EXPECT_LE(inside, 0.005);
+
+  // The option forces the full model on the same samples.
+  VignetteEstimationOptions always;
+  always.full_model_radius = 0.0;
+  auto three = estimateVignette(inner, response, always);
+  ASSERT_TRUE(three) << three.error().message;
+  EXPECT_EQ(three->terms, 3);
+  EXPECT_NE(three->model.v3, 0.0);
+  always.full_model_radius = -1.0;
+  EXPECT_FALSE(estimateVignette(inner, response, always));
 }
 
 TEST(VignetteEstimation, NoVignetteGivesAFlatModel) {
