@@ -147,11 +147,12 @@ TEST_F(SlamCliAccuracy, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrame
   const double e_off = off["ate"]["rmse_rel_path_pct"].get<double>();
   std::printf("autoexp seed 1 320x240 300 frames: ATE %% of path file %.3f online %.3f off %.3f\n",
               e_file, e_online, e_off);
-  // Measured 0.247 / 0.378 / 0.489 %. The inline calibration does not validate within these 10 s
-  // at this size; it publishes 27 estimates, and at each the odometry re-corrects its keyframes
-  // with the new tables (without that: 6.8 %). The bar, online within 10 % of the true
-  // calibration, is not met (1.53x); asserted: better than raw frames, and within 2x of the true
-  // calibration. (With the 20x15 coarsest level the tracker used before, 0.52 / 0.42 / 15.1 %:
+  // Measured 2026-12-24: 0.295 / 0.350 / 0.697 % (online 0.324 % before the two-term vignette;
+  // at fa5b1a3 0.247 / 0.378 / 0.489 %). The inline calibration does not validate within these
+  // 10 s at this size; it publishes 29 estimates, and at each the odometry re-corrects its
+  // keyframes with the new tables (without that: 6.8 %). The bar, online within 10 % of the
+  // true calibration, is not met (1.19x); asserted: better than raw frames, and within 2x of the
+  // true calibration. (With the 20x15 coarsest level the tracker used before, 0.52 / 0.42 / 15.1 %:
   // raw frames lost track, and the poor true-calibration run made online look as good.)
   EXPECT_LT(e_file, 0.5);
   EXPECT_GT(file["tracked_fraction"].get<double>(), 0.95);
