@@ -68,6 +68,9 @@ Result<Pass> runPass(io::Dataset& ds, const AppConfig& cfg,
   // The files are a camera calibration: a vignette-only estimate (a linear "response" standing
   // in for an unobserved one, to correct a live fixed-exposure stream) is not one.
   icc.calibrator.vignette_before_response = false;
+  if (start != nullptr) {
+    icc.log_name = "calibration re-check";
+  }
   if (auto r = pass.cal->configure(icc, basis, photometric); !r) {
     return tl::unexpected(r.error());
   }

@@ -153,8 +153,8 @@ void InlineCalibration::consume(photometric::CalibrationFrame& frame) {
   state_.store(static_cast<int>(s), std::memory_order_relaxed);
   if (u.validated) {
     validated_at_.store(calibrator_.stats().validated_at_frame, std::memory_order_relaxed);
-    spdlog::info("calibration: validated at frame {} (median exposure-ratio error {:.2f} %)",
-                 calibrator_.stats().validated_at_frame,
+    spdlog::info("{}: validated at frame {} (median exposure-ratio error {:.2f} %)",
+                 config_.log_name, calibrator_.stats().validated_at_frame,
                  100.0 * calibrator_.stats().median_validation_error);
     publish(photometric::CorrectionValidated);
     if (on_validated_) {
@@ -163,9 +163,9 @@ void InlineCalibration::consume(photometric::CalibrationFrame& frame) {
   } else if (u.reopened) {
     reopened_.fetch_add(1, std::memory_order_relaxed);
     spdlog::warn(
-        "calibration: re-opened at frame {}: exposure ratios no longer predicted (median error "
+        "{}: re-opened at frame {}: exposure ratios no longer predicted (median error "
         "{:.1f} %); the lens or camera may have changed",
-        frame.sequence, 100.0 * calibrator_.stats().median_validation_error);
+        config_.log_name, frame.sequence, 100.0 * calibrator_.stats().median_validation_error);
   } else if (u.model_changed && s == photometric::CalibrationState::Estimating &&
              config_.publish_estimates) {
     const photometric::CalibrationModel& m = calibrator_.model();

@@ -31,6 +31,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <string>
 
 #include "core/error.h"
 #include "photometric/online_calibrator.h"
@@ -53,6 +54,9 @@ struct InlineCalibrationConfig {
   // (photometric::correctionChange) from the tables last published: every publication makes the
   // odometry re-correct its window and forget the keyframes' brightness. 0: every estimate.
   double republish_change = 0.0;
+  // What the log lines start with: `lumaslam calibrate` names its second pass (the final model
+  // re-checked over the whole sequence) so that its validations are not read as the run's.
+  std::string log_name = "calibration";
   ThreadSpec thread{"calibration", -1, SchedPolicy::Other, 0, std::size_t{1024} * 1024};
 };
 

@@ -172,6 +172,10 @@ TEST_F(CalibrateCliAccuracy, WritesDsoReadableFilesCloseToTheTruth) {
   EXPECT_LE(e["vignette_rmse_pct"].get<double>(), kMaxVignetteRmsePct);
   EXPECT_LE(e["exposure_rmse_pct"].get<double>(), kMaxExposureRmsePct);
   EXPECT_LE(c["recheck"]["median_error"].get<double>(), kMaxRecheckMedianError);
+  // The second pass's log lines say they are the re-check's, not the run's.
+  EXPECT_EQ(c["recheck"]["state"], "validated");
+  EXPECT_THAT(o.err, HasSubstr("calibration: validated at frame"));
+  EXPECT_THAT(o.err, HasSubstr("calibration re-check: validated at frame"));
   const std::string svg = slurp(out / "report.svg");
   for (const char* id : {"id=\"response\"", "id=\"response_truth\"", "id=\"vignette\"",
                          "id=\"vignette_truth\"", "id=\"exposure\"", "id=\"vignette_image\""}) {
