@@ -12,10 +12,11 @@
 //
 // The R^6 term is fitted only when the samples reach the corners (observed_radius >= the
 // option full_model_radius); otherwise v3 = 0 and the QP is over (v1, v2) alone. Where the samples
-// stop short (tracked features rarely sit in the corners: 99 % of them within R = 0.70-0.80 on
+// stop short (tracked features rarely sit in the corners: 99 % of them within R = 0.70-0.84 on
 // `autoexp`), the third term is decided by noise and extrapolates wildly beyond the samples; the
-// two-term model gives up the exactness of a three-term truth for a bounded extrapolation.
-// Measured in docs/CALIBRATION.md ("Vignette model order").
+// two-term model gives up the exactness of a three-term truth for an extrapolation with one
+// degree of freedom less (beyond the samples 0.3-4.7 % RMS off instead of 2.5-16.5 %, seeds
+// 1-10). Measured in docs/CALIBRATION.md ("Vignette model order").
 //
 // Thread-safety: pure function.
 
@@ -48,7 +49,7 @@ struct VignetteFit {
   double mean_abs_residual = 0.0;  // relative units
   // The radius (R = 1 at the corners) that 99 % of the usable samples' larger radius stays
   // within (to 0.005): beyond it V is the polynomial's extrapolation. Features rarely sit in
-  // the corners (on `autoexp`: 0.69-0.79), where V falls most.
+  // the corners (on `autoexp` seeds 1-10: 0.70-0.84), where V falls most.
   double observed_radius = 0.0;
   int terms = 3;  // 3, or 2 when the samples did not reach full_model_radius (v3 = 0)
 };
