@@ -124,11 +124,11 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
   return fit;
 }
 
-double vignetteRmse(const VignetteModel& a, const VignetteModel& b) {
+double vignetteRmse(const VignetteModel& a, const VignetteModel& b, double max_radius) {
   constexpr int kSteps = 1000;
   double s = 0.0;
   for (int i = 0; i <= kSteps; ++i) {
-    const double x = static_cast<double>(i) / kSteps;
+    const double x = max_radius * static_cast<double>(i) / kSteps;
     const double e = a(x) - b(x);
     s += e * e;
   }

@@ -58,7 +58,7 @@ struct VignetteFit {
 Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Response& response,
                                      const VignetteEstimationOptions& options = {});
 
-// RMSE of V between two models over R in [0, 1] (uniform in R, 1001 points).
-double vignetteRmse(const VignetteModel& a, const VignetteModel& b);
+// RMSE of V between two models over R in [0, max_radius] (uniform in R, 1001 points).
+double vignetteRmse(const VignetteModel& a, const VignetteModel& b, double max_radius = 1.0);
 
 }  // namespace lumaslam::photometric

@@ -3,7 +3,6 @@
 #include "photometric/vignette_estimation.h"
 
 #include <algorithm>
-#include <cmath>
 #include <cstdio>
 #include <vector>
 
@@ -60,17 +59,6 @@ std::vector<PairSet> within(const std::vector<PairSet>& sets, float max_radius,
   return inner;
 }
 
-// RMSE of V between two models over R in [0, max_radius].
-double rmseWithin(const VignetteModel& a, const VignetteModel& b, double max_radius) {
-  constexpr int kSteps = 600;
-  double s = 0.0;
-  for (int i = 0; i <= kSteps; ++i) {
-    const double e = a(max_radius * i / kSteps) - b(max_radius * i / kSteps);
-    s += e * e;
-  }
-  return std::sqrt(s / (kSteps + 1));
-}
-
 // observed_radius: how far out the samples reach (99 % of them), so that a caller can say
 // where V is extrapolated.
 TEST(VignetteEstimation, SaysHowFarOutItsSamplesReach) {
@@ -108,7 +96,7 @@ TEST(VignetteEstimation, FitsTheR6TermOnlyWhenTheSamplesReachTheCorners) {
   EXPECT_EQ(two->terms, 2);
   EXPECT_EQ(two->model.v3, 0.0);
   EXPECT_TRUE(two->model.physical());
-  const double inside = rmseWithin(two->model, truth, two->observed_radius);
+  const double inside = vignetteRmse(two->model, truth, two->observed_radius);
   std::printf("2 terms within R <= %.2f: RMSE %.3f %%, whole range %.3f %%\n", two->observed_radius,
               100.0 * inside, 100.0 * vignetteRmse(two->model, truth));
   EXPECT_LE(inside, 0.005);
