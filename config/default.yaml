@@ -65,6 +65,10 @@ slam:
   active_points: 0        # 0: the preset's
   keyframes: 0            # sliding-window size (2..8), 0: the preset's
   candidates: 0           # candidate points selected per keyframe, 0: the preset's
+  activation_pixel_interval: -1  # px: when the window is short of points after activating the
+                          # ones with tight depth intervals, also those whose last trace left
+                          # them within this many px along the epipolar line (a pan: no
+                          # parallax yet); 0: off; -1: the preset's (default 0, embedded 8)
   max_frames: 200000      # trajectory records kept (the memory bound of trajectory.txt)
   downscale: -1           # 0: full resolution, 1: half (pyramid level 1); -1: the preset's
                           # (default 0, embedded 1 when the half is at least 160x120)

@@ -317,6 +317,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.integer("active_points", 0, 20000, &cfg.slam.active_points);
     s.integer("keyframes", 0, 8, &cfg.slam.keyframes);
     s.integer("candidates", 0, 20000, &cfg.slam.candidates);
+    s.real("activation_pixel_interval", -1.0, 100.0, &cfg.slam.activation_pixel_interval);
     s.integer("max_frames", 1, 100000000, &cfg.slam.max_frames);
     s.integer("downscale", -1, 1, &cfg.slam.downscale);
     s.choice<std::string>("mapping", {{"auto", "auto"}, {"async", "async"}, {"sync", "sync"}},

@@ -82,8 +82,11 @@ struct AppConfig {
     int active_points = 0;           // 0: the preset's
     int keyframes = 0;               // window size, 0: the preset's
     int candidates = 0;              // candidate points selected per keyframe, 0: the preset's
-    int max_frames = 200000;         // trajectory records kept (memory bound)
-    int downscale = -1;              // 0 full resolution, 1 half; -1: the preset's
+    // Second activation pass (direct::OdometryConfig::max_pixel_interval), px; 0 off, -1: the
+    // preset's (default off, embedded 8).
+    double activation_pixel_interval = -1.0;
+    int max_frames = 200000;  // trajectory records kept (memory bound)
+    int downscale = -1;       // 0 full resolution, 1 half; -1: the preset's
     // The mapping on its own thread: async (tracking never waits) or sync (tracking waits for
     // the previous frame's mapping: deterministic; datasets replayed as fast as possible only);
     // auto: sync for such a replay, async at a camera's pace.

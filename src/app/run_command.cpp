@@ -137,6 +137,11 @@ direct::OdometryConfig odometryConfig(const AppConfig& cfg, int width, int heigh
   if (cfg.slam.candidates > 0) {
     oc.selector.target = cfg.slam.candidates;
   }
+  // Measured in docs/DIRECT.md: fewer tracking losses with the embedded preset's 800 points and
+  // 5 keyframes, worse accuracy with the default's 2000 and 7.
+  oc.max_pixel_interval = static_cast<float>(cfg.slam.activation_pixel_interval >= 0.0
+                                                 ? cfg.slam.activation_pixel_interval
+                                                 : (embedded ? 8.0 : 0.0));
   oc.max_frames = cfg.slam.max_frames;
   oc.init_min_points = std::max(50, oc.active_points / 10);
   return oc;
@@ -646,6 +651,7 @@ int runCommand(const RunOptions& options) {
           {"tracking_waited_s", static_cast<double>(tracking.waitedNs()) * 1e-9}}},
         {"table_swaps_deferred", photometric.deferredSwaps()},
         {"activated_points", c.activated},
+        {"activated_by_pixel_interval", c.activated_by_pixel_interval},
         {"active_points", od.activePoints()},
         {"window_optimizations", c.optimizations},
         {"last_window_rmse", c.last_rmse},

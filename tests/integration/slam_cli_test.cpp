@@ -219,4 +219,32 @@ TEST_F(SlamCliAccuracy, EmbeddedPresetTracksAtHalfResolution) {
   EXPECT_LT(ate, 0.4) << e["ate"].dump();
 }
 
+// A pan: on autoexp seed 2 around frames 550-575 the camera turns onto a part of the room
+// it has not seen, with little translation. The new part has no tight depth intervals yet;
+// without the embedded preset's second activation pass (slam.activation_pixel_interval) its
+// 800-point window emptied (709 points at frame 553, 27 at 573) and the odometry lost the last
+// 27 frames (measured 2026-12-24: 574 of 600 tracked, 12 lost, 1 re-initialisation).
+TEST_F(SlamCliAccuracy, EmbeddedPresetKeepsTrackThroughAPan) {
+  const fs::path seq = sim("autoexp", 2, 600, 640);
+  std::ofstream(dir_ / "embedded.yaml") << "slam:\n  preset: embedded\n";
+  const fs::path out = dir_ / "embedded-pan";
+  const json e = slam(seq, "file", out, (dir_ / "embedded.yaml").string());
+  const json s = readJson(out / "stats.json");
+  EXPECT_EQ(s["lost"], 0);
+  EXPECT_EQ(s["slam"]["reinitializations"], 0);
+  EXPECT_EQ(
+      s["tracked"].get<std::uint64_t>() + s["slam"]["initializing_frames"].get<std::uint64_t>(),
+      600U);
+  EXPECT_GT(s["slam"]["activated_by_pixel_interval"].get<std::uint64_t>(), 0U);
+  const double ate = e["ate"]["rmse_rel_path_pct"].get<double>();
+  std::printf(
+      "embedded, autoexp seed 2 640x480 600 frames: ATE %.3f %% of path, %llu points "
+      "activated by the pixel interval\n",
+      ate,
+      static_cast<unsigned long long>(
+          s["slam"]["activated_by_pixel_interval"].get<std::uint64_t>()));
+  // Measured 0.155 % (the default preset: 0.059 %).
+  EXPECT_LT(ate, 0.5) << e["ate"].dump();
+}
+
 }  // namespace

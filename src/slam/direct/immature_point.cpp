@@ -26,6 +26,7 @@ bool ImmaturePoint::init(const GradientPyramid& host, float u, float v, float gr
   idepth_min_ = 0.0F;
   idepth_max_ = std::numeric_limits<float>::infinity();
   quality_ = 0.0F;
+  last_pixel_interval_ = std::numeric_limits<float>::infinity();
   last_status_ = TraceStatus::Skipped;
   return true;
 }
@@ -86,6 +87,9 @@ TraceStatus ImmaturePoint::trace(const GradientPyramid& target, const Pinhole& c
   Eigen::Vector2d seg = p_near - p_far;
   double length = seg.norm();
   if (length < static_cast<double>(config.min_search_px)) {
+    if (bounded()) {
+      last_pixel_interval_ = static_cast<float>(length);
+    }
     return finish(TraceStatus::Skipped);
   }
   const Eigen::Vector2d dir = seg / length;
@@ -211,6 +215,8 @@ TraceStatus ImmaturePoint::trace(const GradientPyramid& target, const Pinhole& c
   const float err = ga > 1e-6F ? 0.2F + 0.2F * (ga + gb) / ga : std::numeric_limits<float>::max();
   last_pixel_error_ = err;
   if (err > config.max_pixel_error) {
+    last_pixel_interval_ =
+        bounded() ? static_cast<float>(length) : std::numeric_limits<float>::infinity();
     return finish(TraceStatus::BadCondition);
   }
 
@@ -234,6 +240,7 @@ TraceStatus ImmaturePoint::trace(const GradientPyramid& target, const Pinhole& c
   }
   idepth_min_ = static_cast<float>(std::max(0.0, r0));
   idepth_max_ = static_cast<float>(r1);
+  last_pixel_interval_ = 2.0F * err;
   return finish(TraceStatus::Good);
 }
 

@@ -72,6 +72,11 @@ class ImmaturePoint {
   [[nodiscard]] float quality() const { return quality_; }  // second-best / best energy
   [[nodiscard]] float lastEnergy() const { return last_energy_; }
   [[nodiscard]] float lastPixelError() const { return last_pixel_error_; }
+  // How far along the epipolar line in the last traced frame the interval reaches, in pixels:
+  // the segment's length when skipped (or badly conditioned), 2 x the pixel error when good.
+  // Small means the depth's uncertainty hardly moves the point's projection there (DSO's
+  // lastTracePixelInterval), whether or not the interval is tight in inverse depth.
+  [[nodiscard]] float lastPixelInterval() const { return last_pixel_interval_; }
   [[nodiscard]] TraceStatus lastStatus() const { return last_status_; }
   [[nodiscard]] const std::array<float, kPatternSize>& hostIntensities() const { return host_; }
 
@@ -86,6 +91,7 @@ class ImmaturePoint {
   float quality_ = 0.0F;
   float last_energy_ = 0.0F;
   float last_pixel_error_ = 0.0F;
+  float last_pixel_interval_ = std::numeric_limits<float>::infinity();
   TraceStatus last_status_ = TraceStatus::Skipped;
 };
 

@@ -721,12 +721,13 @@ void Odometry::marginalizeOne() {
   marginalizeSlot(chosen);
 }
 
-bool Odometry::readyToActivate(const ImmaturePoint& p) const {
+bool Odometry::readyToActivate(const ImmaturePoint& p, bool relaxed) const {
   const TraceStatus st = p.lastStatus();
   const float mid = p.idepth();
   return p.bounded() && (st == TraceStatus::Good || st == TraceStatus::Skipped) &&
          p.quality() >= config_.min_quality && mid > 0.0F &&
-         (p.idepthMax() - p.idepthMin()) <= config_.max_relative_interval * mid;
+         ((p.idepthMax() - p.idepthMin()) <= config_.max_relative_interval * mid ||
+          (relaxed && p.lastPixelInterval() <= config_.max_pixel_interval));
 }
 
 void Odometry::activatePoints(int new_slot) {
@@ -743,6 +744,7 @@ void Odometry::activatePoints(int new_slot) {
     int alive = 0;
     int bounded = 0;
     int ready = 0;
+    int ready_relaxed = 0;
     std::array<int, 5> status{};  // per TraceStatus
     for (int s : window_.order()) {
       const SlotImmature& im = immature_[static_cast<std::size_t>(s)];
@@ -754,48 +756,61 @@ void Odometry::activatePoints(int new_slot) {
         ++alive;
         bounded += p.bounded() ? 1 : 0;
         ++status[static_cast<std::size_t>(p.lastStatus())];
-        ready += readyToActivate(p) ? 1 : 0;
+        ready += readyToActivate(p, false) ? 1 : 0;
+        ready_relaxed += readyToActivate(p, true) ? 1 : 0;
       }
     }
     spdlog::debug(
-        "immature: alive {} bounded {} good {} skipped {} oob {} outlier {} badcond {} ready {}",
-        alive, bounded, status[0], status[1], status[2], status[3], status[4], ready);
+        "immature: alive {} bounded {} good {} skipped {} oob {} outlier {} badcond {} ready {} "
+        "(relaxed {}), window {} points",
+        alive, bounded, status[0], status[1], status[2], status[3], status[4], ready, ready_relaxed,
+        window_.points());
   }
-  for (int s : window_.order()) {
-    if (s == new_slot || window_.points() >= config_.active_points) {
-      continue;
+  const auto activate = [&](bool relaxed) {
+    for (int s : window_.order()) {
+      if (s == new_slot || window_.points() >= config_.active_points) {
+        continue;
+      }
+      SlotImmature& im = immature_[static_cast<std::size_t>(s)];
+      const SE3d T_nh = nk.T_cw * window_.keyframe(s).T_cw.inverse();
+      for (std::size_t i = 0; i < im.count && window_.points() < config_.active_points; ++i) {
+        if (im.alive[i] == 0U) {
+          continue;
+        }
+        const ImmaturePoint& p = im.points[i];
+        if (!readyToActivate(p, relaxed)) {
+          continue;
+        }
+        const float mid = p.idepth();
+        const Eigen::Vector3d X =
+            T_nh * (camera_.unproject(p.u(), p.v()) / static_cast<double>(mid));
+        if (X.z() <= 1e-6) {
+          continue;
+        }
+        const double u = camera_.fx * X.x() / X.z() + camera_.cx;
+        const double v = camera_.fy * X.y() / X.z() + camera_.cy;
+        if (!(u >= 0.0 && v >= 0.0 && u < width_ && v < height_)) {
+          continue;
+        }
+        const std::size_t cell =
+            static_cast<std::size_t>(static_cast<int>(v) / occ_cell_) * occ_w_ +
+            static_cast<std::size_t>(static_cast<int>(u) / occ_cell_);
+        if (occupancy_[cell] != 0U) {
+          continue;
+        }
+        if (window_.addPoint(s, p.u(), p.v(), mid)) {
+          occupancy_[cell] = 1;
+          im.alive[i] = 0;
+          ++counters_.activated;
+          counters_.activated_by_pixel_interval += relaxed ? 1 : 0;
+        }
+      }
     }
-    SlotImmature& im = immature_[static_cast<std::size_t>(s)];
-    const SE3d T_nh = nk.T_cw * window_.keyframe(s).T_cw.inverse();
-    for (std::size_t i = 0; i < im.count && window_.points() < config_.active_points; ++i) {
-      if (im.alive[i] == 0U) {
-        continue;
-      }
-      const ImmaturePoint& p = im.points[i];
-      if (!readyToActivate(p)) {
-        continue;
-      }
-      const float mid = p.idepth();
-      const Eigen::Vector3d X = T_nh * (camera_.unproject(p.u(), p.v()) / static_cast<double>(mid));
-      if (X.z() <= 1e-6) {
-        continue;
-      }
-      const double u = camera_.fx * X.x() / X.z() + camera_.cx;
-      const double v = camera_.fy * X.y() / X.z() + camera_.cy;
-      if (!(u >= 0.0 && v >= 0.0 && u < width_ && v < height_)) {
-        continue;
-      }
-      const std::size_t cell = static_cast<std::size_t>(static_cast<int>(v) / occ_cell_) * occ_w_ +
-                               static_cast<std::size_t>(static_cast<int>(u) / occ_cell_);
-      if (occupancy_[cell] != 0U) {
-        continue;
-      }
-      if (window_.addPoint(s, p.u(), p.v(), mid)) {
-        occupancy_[cell] = 1;
-        im.alive[i] = 0;
-        ++counters_.activated;
-      }
-    }
+  };
+  // Tight intervals first; the pixel-interval rule only fills what they leave empty.
+  activate(false);
+  if (config_.max_pixel_interval > 0.0F && window_.points() < config_.active_points) {
+    activate(true);
   }
 }
 

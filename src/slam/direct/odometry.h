@@ -18,8 +18,10 @@
 //     only, and full), the brightness change, or the alignment RMSE grown past twice that of
 //     the first frame after the keyframe. A new keyframe: marginalise one when the window is
 //     full (the oldest but the newest two, or any whose points the newest no longer sees),
-//     activate immature points with tight depth intervals, spread over the new keyframe,
-//     optimise the window, select new candidates in the new keyframe.
+//     activate immature points with tight depth intervals (and, while the window is still short
+//     of points, optionally those whose depth hardly moves them in the last traced frame),
+//     spread over the new keyframe, optimise the window, select new candidates in the new
+//     keyframe.
 //   Lost: the tracker's verdict. After max_lost_frames lost frames in a row the map is dropped
 //     and initialisation starts again (a new, unrelated coordinate frame: counted in
 //     reinitialisations; relocalisation is the loop-closure issue's).
@@ -91,6 +93,14 @@ struct OdometryConfig {
   // bounded interval), quality >= min_quality and (max - min) / mid <= max_relative_interval.
   float min_quality = 2.0F;
   float max_relative_interval = 0.5F;
+  // Second pass, only while the window is short of active_points after the first: a point
+  // also qualifies when its last trace left it within max_pixel_interval px along the epipolar
+  // line (ImmaturePoint::lastPixelInterval, DSO's activation test), however wide its interval.
+  // In a pan the new part of the view has no parallax yet, so no tight interval, and the window
+  // empties; such points project the same at any depth in that view, and the window
+  // optimisation refines their depth once the baseline grows. 0: off (the default preset:
+  // measured worse there, docs/DIRECT.md), 8 in the embedded preset.
+  float max_pixel_interval = 0.0F;
   // Initialisation.
   float init_min_flow = 0.02F;  // median track flow, fraction of (w + h)
   int init_min_tracks = 60;
@@ -155,6 +165,7 @@ struct OdometryCounters {
   std::uint64_t init_attempts = 0;
   std::uint64_t init_frames_tracked = 0;  // waiting frames tracked after initialisation
   std::uint64_t activated = 0;
+  std::uint64_t activated_by_pixel_interval = 0;  // of which in the second pass
   std::uint64_t optimizations = 0;
   std::uint64_t recorrections = 0;       // window re-corrected with new photometric tables
   std::uint64_t tracked_by_mapping = 0;  // map(): the tracker did not have the map yet
@@ -274,7 +285,7 @@ class Odometry {  // NOLINT(clang-analyzer-optin.performance.Padding)
                     const AffineBrightness& affine, const PyramidF32& pyramid);
   void activatePoints(int new_slot);
   // The activation test: a bounded, unambiguous, tight inverse-depth interval.
-  [[nodiscard]] bool readyToActivate(const ImmaturePoint& p) const;
+  [[nodiscard]] bool readyToActivate(const ImmaturePoint& p, bool relaxed) const;
   void marginalizeOne();
   void marginalizeSlot(int slot);
   void bufferInitFrame(std::int64_t frame, std::int64_t t_ns, const PyramidF32& pyramid);

@@ -124,6 +124,44 @@ TEST_F(Tracing, WithoutParallaxNothingIsLearned) {
   EXPECT_EQ(learned, 0);
 }
 
+TEST_F(Tracing, ThePixelIntervalIsWhatTheDepthUncertaintyMovesTheProjection) {
+  ASSERT_TRUE(shared->ok());
+  std::vector<ImmaturePoint> pts = points();
+  ASSERT_GT(pts.size(), 500U);
+  // Unknown before the first trace; after a good one, the interval's reach along the line.
+  EXPECT_TRUE(std::isinf(pts.front().lastPixelInterval()));
+  int good = 0;
+  for (ImmaturePoint& p : pts) {
+    if (p.trace(shared->gradients(4), shared->camera(), shared->relative(4, 0), {},
+                TraceConfig{}) == TraceStatus::Good) {
+      ++good;
+      EXPECT_FLOAT_EQ(p.lastPixelInterval(), 2.0F * p.lastPixelError());
+    }
+  }
+  ASSERT_GT(good, 300);
+  // The same rotation without translation: the bounded intervals collapse to (almost) one
+  // pixel there whatever their width in inverse depth, so the trace is skipped, the interval
+  // stays, and the pixel interval says the depth does not matter for that view.
+  SE3d T = shared->relative(4, 0);
+  T.translation().setZero();
+  TraceConfig tc;
+  int skipped = 0;
+  for (ImmaturePoint& p : pts) {
+    if (!p.bounded()) {
+      continue;
+    }
+    const float lo = p.idepthMin();
+    const float hi = p.idepthMax();
+    if (p.trace(shared->gradients(4), shared->camera(), T, {}, tc) == TraceStatus::Skipped) {
+      ++skipped;
+      EXPECT_LT(p.lastPixelInterval(), tc.min_search_px);
+      EXPECT_EQ(p.idepthMin(), lo);
+      EXPECT_EQ(p.idepthMax(), hi);
+    }
+  }
+  EXPECT_GT(skipped, good * 9 / 10);
+}
+
 TEST_F(Tracing, AWrongPoseFitsWorseAndGivesWrongDepths) {
   ASSERT_TRUE(shared->ok());
   // 3 degrees of extra rotation: the epipolar lines miss the true matches by ~12 px.
