@@ -159,6 +159,7 @@ TEST_F(Tracing, ThePixelIntervalIsWhatTheDepthUncertaintyMovesTheProjection) {
       EXPECT_EQ(p.idepthMax(), hi);
     }
   }
+  std::printf("%d good traces, %d of those skipped without the translation\n", good, skipped);
   EXPECT_GT(skipped, good * 9 / 10);
 }
 
