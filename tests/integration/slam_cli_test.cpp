@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -133,7 +134,25 @@ TEST_F(SlamCli, SynchronousMappingIsDeterministic) {
 
 // The accuracy comparisons run three 300-frame sequences: minutes under ASan, so the sanitizer
 // preset leaves out this suite (its filter excludes "Accuracy."); the dev and release runs keep it.
-class SlamCliAccuracy : public SlamCli {};
+class SlamCliAccuracy : public SlamCli {
+ protected:
+  // Runs `seq` with the embedded preset and the true calibration into dir_ / name; returns
+  // eval's JSON and the run's stats.json, and checks that every frame was tracked or waited
+  // for the initialisation, none lost.
+  std::pair<json, json> embedded(const fs::path& seq, const std::string& name,
+                                 std::uint64_t frames) {
+    std::ofstream(dir_ / "embedded.yaml") << "slam:\n  preset: embedded\n";
+    const fs::path out = dir_ / name;
+    json e = slam(seq, "file", out, (dir_ / "embedded.yaml").string());
+    json s = readJson(out / "stats.json");
+    EXPECT_EQ(s["slam"]["preset"], "embedded");
+    EXPECT_EQ(s["lost"], 0);
+    EXPECT_EQ(
+        s["tracked"].get<std::uint64_t>() + s["slam"]["initializing_frames"].get<std::uint64_t>(),
+        frames);
+    return {std::move(e), std::move(s)};
+  }
+};
 
 // Auto-exposure: the true calibration tracks it best; raw frames (affine brightness only) track
 // it worst; the inline calibration, whose tables change while the odometry runs, is in between.
@@ -198,24 +217,16 @@ TEST_F(SlamCliAccuracy, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrame
 // The embedded preset runs the odometry at half resolution (pyramid level 1 of the 640x480
 // frames: 320x240), with 800 points and 5 keyframes there.
 TEST_F(SlamCliAccuracy, EmbeddedPresetTracksAtHalfResolution) {
-  const fs::path seq = sim("const", 1, 150, 640);
-  std::ofstream(dir_ / "embedded.yaml") << "slam:\n  preset: embedded\n";
-  const fs::path out = dir_ / "embedded";
-  const json e = slam(seq, "file", out, (dir_ / "embedded.yaml").string());
-  const json s = readJson(out / "stats.json");
+  const auto [e, s] = embedded(sim("const", 1, 150, 640), "embedded", 150);
   EXPECT_EQ(s["slam"]["resolution"], "320x240");
-  EXPECT_EQ(s["slam"]["preset"], "embedded");
-  EXPECT_EQ(s["lost"], 0);
-  EXPECT_EQ(
-      s["tracked"].get<std::uint64_t>() + s["slam"]["initializing_frames"].get<std::uint64_t>(),
-      150U);
   const json& alloc = s["heap_allocations_after_warmup"];
   if (alloc["counting_available"].get<bool>()) {  // not in sanitizer builds
     EXPECT_EQ(alloc["per_frame_path"], 0) << alloc.dump();
   }
   const double ate = e["ate"]["rmse_rel_path_pct"].get<double>();
   std::printf("embedded, const seed 1 640x480 150 frames: ATE %.3f %% of path\n", ate);
-  // Measured 0.148 % (the default preset at full resolution: 0.06 % on the whole 300 frames).
+  // Measured 0.157 % (0.148 % without the second activation pass; the default preset at full
+  // resolution: 0.06 % on the whole 300 frames).
   EXPECT_LT(ate, 0.4) << e["ate"].dump();
 }
 
@@ -225,16 +236,8 @@ TEST_F(SlamCliAccuracy, EmbeddedPresetTracksAtHalfResolution) {
 // 800-point window emptied (709 points at frame 553, 27 at 573) and the odometry lost the last
 // 27 frames (measured 2026-12-24: 574 of 600 tracked, 12 lost, 1 re-initialisation).
 TEST_F(SlamCliAccuracy, EmbeddedPresetKeepsTrackThroughAPan) {
-  const fs::path seq = sim("autoexp", 2, 600, 640);
-  std::ofstream(dir_ / "embedded.yaml") << "slam:\n  preset: embedded\n";
-  const fs::path out = dir_ / "embedded-pan";
-  const json e = slam(seq, "file", out, (dir_ / "embedded.yaml").string());
-  const json s = readJson(out / "stats.json");
-  EXPECT_EQ(s["lost"], 0);
+  const auto [e, s] = embedded(sim("autoexp", 2, 600, 640), "embedded-pan", 600);
   EXPECT_EQ(s["slam"]["reinitializations"], 0);
-  EXPECT_EQ(
-      s["tracked"].get<std::uint64_t>() + s["slam"]["initializing_frames"].get<std::uint64_t>(),
-      600U);
   EXPECT_GT(s["slam"]["activated_by_pixel_interval"].get<std::uint64_t>(), 0U);
   const double ate = e["ate"]["rmse_rel_path_pct"].get<double>();
   std::printf(
