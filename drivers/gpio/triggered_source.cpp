@@ -260,6 +260,10 @@ void TriggeredSource::triggerLoop() {
     } else {
       in_error_episode_ = false;
       consecutive_errors_ = 0;
+      const std::int64_t overrun = pipeline::monotonicNs() - (t_edge + width);
+      if (overrun > max_pulse_overrun_ns_.load(std::memory_order_relaxed)) {
+        max_pulse_overrun_ns_.store(overrun, std::memory_order_relaxed);
+      }
     }
     pulses_.fetch_add(1, std::memory_order_relaxed);
     if (++n == kWarmupEvents) {
@@ -310,6 +314,7 @@ TriggerStats TriggeredSource::stats() const {
   s.line = line_description_;
   s.pulses = pulses_.load();
   s.late_pulses = late_pulses_.load();
+  s.max_pulse_overrun_ns = max_pulse_overrun_ns_.load();
   s.edges_read = edges_read_.load();
   s.line_errors = line_errors_.load();
   s.reopen_attempts = reopen_attempts_.load();

@@ -62,14 +62,17 @@ struct TriggerConfig {
 
 struct TriggerStats {
   TriggerMode mode = TriggerMode::Strobe;
-  std::string line;                   // GpioLine::description()
-  std::uint64_t pulses = 0;           // trigger: pulses driven
-  std::uint64_t late_pulses = 0;      // trigger: woke more than half a period late (period skipped)
-  std::uint64_t edges_read = 0;       // strobe: edges read from the line
-  std::uint64_t line_errors = 0;      // set/wait/read failures (logged once per episode)
-  std::uint64_t reopen_attempts = 0;  // the line closed and requested again after errors
-  std::uint64_t reopens = 0;          // ... successfully (the chip came back)
-  std::uint64_t ring_drops = 0;       // times the source thread fell behind by a whole ring
+  std::string line;               // GpioLine::description()
+  std::uint64_t pulses = 0;       // trigger: pulses driven
+  std::uint64_t late_pulses = 0;  // trigger: woke more than half a period late (period skipped)
+  // trigger: the most a pulse stayed high beyond its width (the thread woke late to lower the
+  // line: the camera exposed that much longer than the width the frame reports)
+  std::int64_t max_pulse_overrun_ns = 0;
+  std::uint64_t edges_read = 0;               // strobe: edges read from the line
+  std::uint64_t line_errors = 0;              // set/wait/read failures (logged once per episode)
+  std::uint64_t reopen_attempts = 0;          // the line closed and requested again after errors
+  std::uint64_t reopens = 0;                  // ... successfully (the chip came back)
+  std::uint64_t ring_drops = 0;               // times the source thread fell behind by a whole ring
   std::uint64_t exposure_from_pulse = 0;      // frames whose exposure_us is their pulse's width
   std::int64_t gpio_thread_allocations = -1;  // after its first 10 pulses/edges; -1 not counted
   MatchCounters match;
@@ -133,6 +136,7 @@ class TriggeredSource final : public pipeline::FrameSource {
   std::atomic<std::int64_t> pulse_ns_;
   std::atomic<std::uint64_t> pulses_{0};
   std::atomic<std::uint64_t> late_pulses_{0};
+  std::atomic<std::int64_t> max_pulse_overrun_ns_{0};  // written by the GPIO thread only
   std::atomic<std::uint64_t> edges_read_{0};
   std::atomic<std::uint64_t> line_errors_{0};
   std::atomic<std::int64_t> thread_allocations_{-1};

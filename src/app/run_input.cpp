@@ -101,6 +101,7 @@ json RunInput::triggerStats() const {
   return {{"mode", drivers::gpio::toString(s.mode)},
           {"pulses", s.pulses},
           {"late_pulses", s.late_pulses},
+          {"max_pulse_overrun_ms", static_cast<double>(s.max_pulse_overrun_ns) * 1e-6},
           {"edges_read", s.edges_read},
           {"line_errors", s.line_errors},
           {"ring_drops", s.ring_drops},

@@ -264,7 +264,9 @@ class PinWatchingCamera final : public pipeline::FrameSource {
 // The emulated camera (a polling thread of this test, SCHED_OTHER) and the VM itself share a
 // 2-core CI host with TCG emulation: when the host starves the VM, the camera's stamps come
 // late and the timing below is the host's, not ours. Such an attempt shows as an edge the
-// camera saw more than kStarvedNs after its previous poll, and is repeated (at most
+// camera saw more than kStarvedNs after its previous poll, or as a pulse the GPIO thread
+// (SCHED_FIFO in the VM) lowered more than kStarvedNs after its width (one .ci/run: 40 ms,
+// the next frames matched a pulse off), and is repeated (at most
 // kAttempts); the assertions are made on the first attempt without one, and if none comes the
 // test fails saying so.
 // Both tests match frames to pulses within +-10 ms; an edge seen 8 ms late is at that edge
@@ -318,14 +320,16 @@ TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
     ASSERT_NO_FATAL_FAILURE(runTrigger(camera, cfg, 3000 * kMs, frames, s));
     std::printf(
         "trigger (attempt %d): %llu pulses, %llu seen on the pin, %zu frames, %llu matched, "
-        "residual max %.2f ms mean %.2f ms, %llu late; camera edge uncertainty max %.2f ms\n",
+        "residual max %.2f ms mean %.2f ms, %llu late, pulse overrun %.2f ms; camera edge "
+        "uncertainty max %.2f ms\n",
         attempt, static_cast<unsigned long long>(s.pulses),
         static_cast<unsigned long long>(camera.risingEdgesSeen()), frames.size(),
         static_cast<unsigned long long>(s.match.matched),
         static_cast<double>(s.match.max_abs_residual_ns) / 1e6, s.match.mean_residual_ns / 1e6,
         static_cast<unsigned long long>(s.late_pulses),
+        static_cast<double>(s.max_pulse_overrun_ns) / 1e6,
         static_cast<double>(camera.maxEdgeUncertaintyNs()) / 1e6);
-    if (camera.maxEdgeUncertaintyNs() > kStarvedNs) {
+    if (camera.maxEdgeUncertaintyNs() > kStarvedNs || s.max_pulse_overrun_ns > kStarvedNs) {
       ASSERT_LT(attempt, kAttempts) << "the VM was starved on every attempt";
       continue;
     }
@@ -387,11 +391,14 @@ TEST(GpioHil, AnExposurePlanCyclesThePulseWidthAndEachFrameGetsItsOwnPulsesWidth
     std::vector<pipeline::FrameMeta> frames;
     TriggerStats s;
     ASSERT_NO_FATAL_FAILURE(runTrigger(camera, cfg, 2000 * kMs, frames, s));
-    if (camera.maxEdgeUncertaintyNs() > kStarvedNs) {
+    // Also starved: the GPIO thread (SCHED_FIFO in the VM) lowered a line that long late, so
+    // that pulse's exposure ran over its planned width and the next pulse came late.
+    if (camera.maxEdgeUncertaintyNs() > kStarvedNs || s.max_pulse_overrun_ns > kStarvedNs) {
       std::printf(
-          "exposure plan (attempt %d): camera edge uncertainty %.2f ms: the VM was starved; "
-          "again\n",
-          attempt, static_cast<double>(camera.maxEdgeUncertaintyNs()) / 1e6);
+          "exposure plan (attempt %d): camera edge uncertainty %.2f ms, pulse overrun %.2f ms: "
+          "the VM was starved; again\n",
+          attempt, static_cast<double>(camera.maxEdgeUncertaintyNs()) / 1e6,
+          static_cast<double>(s.max_pulse_overrun_ns) / 1e6);
       ASSERT_LT(attempt, kAttempts) << "the VM was starved on every attempt";
       continue;
     }
