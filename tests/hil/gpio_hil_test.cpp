@@ -274,6 +274,12 @@ class PinWatchingCamera final : public pipeline::FrameSource {
 constexpr std::int64_t kStarvedNs = 8 * kMs;
 constexpr int kAttempts = 3;
 
+// The attempt was starved (above): the camera saw an edge, or the GPIO thread lowered a line,
+// more than kStarvedNs late.
+bool vmStarved(const PinWatchingCamera& camera, const TriggerStats& s) {
+  return camera.maxEdgeUncertaintyNs() > kStarvedNs || s.max_pulse_overrun_ns > kStarvedNs;
+}
+
 // Trigger mode at 20 Hz on the trigger line, the pin-watching camera stamping the exposure start
 // (offset 0), +-10 ms matching, the GPIO thread SCHED_FIFO as the service runs it (root in the
 // VM). Each test adds its pulse width or plan.
@@ -329,7 +335,7 @@ TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
         static_cast<unsigned long long>(s.late_pulses),
         static_cast<double>(s.max_pulse_overrun_ns) / 1e6,
         static_cast<double>(camera.maxEdgeUncertaintyNs()) / 1e6);
-    if (camera.maxEdgeUncertaintyNs() > kStarvedNs || s.max_pulse_overrun_ns > kStarvedNs) {
+    if (vmStarved(camera, s)) {
       ASSERT_LT(attempt, kAttempts) << "the VM was starved on every attempt";
       continue;
     }
@@ -391,9 +397,7 @@ TEST(GpioHil, AnExposurePlanCyclesThePulseWidthAndEachFrameGetsItsOwnPulsesWidth
     std::vector<pipeline::FrameMeta> frames;
     TriggerStats s;
     ASSERT_NO_FATAL_FAILURE(runTrigger(camera, cfg, 2000 * kMs, frames, s));
-    // Also starved: the GPIO thread (SCHED_FIFO in the VM) lowered a line that long late, so
-    // that pulse's exposure ran over its planned width and the next pulse came late.
-    if (camera.maxEdgeUncertaintyNs() > kStarvedNs || s.max_pulse_overrun_ns > kStarvedNs) {
+    if (vmStarved(camera, s)) {
       std::printf(
           "exposure plan (attempt %d): camera edge uncertainty %.2f ms, pulse overrun %.2f ms: "
           "the VM was starved; again\n",
