@@ -44,6 +44,11 @@ photometric:
                           # vignette alone on raw values and publish it with a linear LUT
   validation_threshold: 0.01  # a pair is good when its re-predicted exposure ratio is within 1 %
   validation_pairs: 30    # good pairs in a row that freeze and bake the calibration
+  validation_misses: 2    # of those, how many may be over the threshold (0: strictly in a row)
+  vignette_pairs: 144     # frame pairs kept for the vignette fit (memory: max_features x 9 samples
+                          # x 16 B each, 12 MiB at 600 features)
+  vignette_weighting: noise  # noise: each sample by its expected noise (g'(M)); uniform: all
+                          # as relative errors
   failure_median: 0.03    # median error over the recent pairs that re-opens a frozen calibration
   history_frames: 36      # frames kept by the calibrator (raw image + tracks; memory bound)
   vignette_gap: 30        # frames between the two frames of a vignette pair (< history_frames)

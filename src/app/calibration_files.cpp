@@ -43,6 +43,9 @@ pipeline::InlineCalibrationConfig inlineCalibrationConfig(const AppConfig& cfg, 
   c.vignette_before_response = a.vignette_before_response;
   c.validation.threshold = a.validation_threshold;
   c.validation.required_consecutive = static_cast<std::size_t>(a.validation_pairs);
+  c.validation.allowed_misses = static_cast<std::size_t>(a.validation_misses);
+  c.vignette_sets = static_cast<std::size_t>(a.vignette_pairs);
+  c.vignette.weight_by_noise = a.vignette_weight_by_noise;
   c.validation.window = std::max<std::size_t>(2 * c.validation.required_consecutive, 30);
   c.validation.failure_median = a.failure_median;
   ic.synchronous = synchronous;

@@ -296,6 +296,10 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.boolean("vignette_before_response", &c.vignette_before_response);
     s.real("validation_threshold", 1e-4, 0.5, &c.validation_threshold);
     s.integer("validation_pairs", 1, 10000, &c.validation_pairs);
+    s.integer("validation_misses", 0, 10000, &c.validation_misses);
+    s.integer("vignette_pairs", 1, 4096, &c.vignette_pairs);
+    s.choice<bool>("vignette_weighting", {{"noise", true}, {"uniform", false}},
+                   &c.vignette_weight_by_noise);
     s.real("failure_median", 1e-4, 1.0, &c.failure_median);
     s.integer("history_frames", 4, 512, &c.history_frames);
     s.integer("vignette_gap", 1, 510, &c.vignette_gap);
@@ -417,6 +421,12 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
         "{}: key 'photometric.vignette_gap': expected less than photometric.history_frames ({}), "
         "got {}",
         source_name, cfg.calibration.history_frames, cfg.calibration.vignette_gap);
+  }
+  if (error.empty() && cfg.calibration.validation_misses >= cfg.calibration.validation_pairs) {
+    error = fmt::format(
+        "{}: key 'photometric.validation_misses': expected less than "
+        "photometric.validation_pairs ({}), got {}",
+        source_name, cfg.calibration.validation_pairs, cfg.calibration.validation_misses);
   }
   if (error.empty() && cfg.trigger.mode != "off" && cfg.trigger.line.empty()) {
     error = fmt::format(

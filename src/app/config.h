@@ -62,6 +62,9 @@ struct AppConfig {
     bool vignette_before_response = true;  // no exposure change yet: fit the vignette alone
     double validation_threshold = 0.01;    // |k^/k - 1| of a good pair
     int validation_pairs = 30;             // good pairs in a row that freeze the calibration
+    int validation_misses = 2;             // of those, how many may be over the threshold
+    int vignette_pairs = 144;              // frame pairs kept for the vignette fit (memory)
+    bool vignette_weight_by_noise = true;  // vignette_weighting: noise | uniform
     double failure_median = 0.03;          // median error over the window that re-opens it
     int history_frames = 36;               // frames kept (raw image + tracks each)
     int vignette_gap = 30;                 // frames between the two frames of a vignette pair

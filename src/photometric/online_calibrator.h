@@ -9,8 +9,9 @@
 //      (g(M1) / g(M2) = k V(R1) / V(R2)),
 //   3. validates: re-predicts each new pair's exposure ratio with g and V (eq. 3) and compares it
 //      with the metadata; a run of `validation.required_consecutive` pairs under the threshold
-//      freezes the calibration (the caller bakes the LUT); afterwards every pair is still checked
-//      and a persistent failure re-opens estimation (a changed lens or camera).
+//      (`validation.allowed_misses` of them may be over it) freezes the calibration (the caller
+//      bakes the LUT); afterwards every pair is still checked and a persistent failure re-opens
+//      estimation (a changed lens or camera).
 // A calibration loaded from a file (the service's state directory) starts in Rechecking: it is
 // used at once and validated against the first pairs, and re-opened if it fails.
 //
@@ -82,8 +83,10 @@ struct CalibratorConfig {
   // Features found on coarser pyramid levels are located to a few level-0 pixels only; their
   // patches would compare different scene points. Only levels <= this are sampled.
   int max_feature_level = 7;
-  std::size_t response_sets = 48;    // frame pairs kept for the response fit (oldest replaced)
-  std::size_t vignette_sets = 48;    // ... for the vignette fit
+  std::size_t response_sets = 48;  // frame pairs kept for the response fit (oldest replaced)
+  // ... for the vignette fit: its samples are dark and its radial motion small, so it is noise-
+  // bound; three times the response's (docs/CALIBRATION.md: 0.3-1.5 % instead of 0.3-2.3 %)
+  std::size_t vignette_sets = 144;
   std::size_t pairs_per_set = 4608;  // PixelPairs per stored pair (512 matches x 9 samples)
   CorrespondenceOptions correspondences;
   ResponseEstimationOptions response;

@@ -31,8 +31,8 @@ Result<double> exposureRatioError(const PairSet& set, const Response& response,
 
 Validator::Validator(const ValidatorConfig& config)
     : config_(config),
-      ring_(std::max<std::size_t>(config.window, 1)),
-      scratch_(std::max<std::size_t>(config.window, 1)) {
+      ring_(std::max({config.window, config.required_consecutive, std::size_t{1}})),
+      scratch_(ring_.size()) {
   config_.window = ring_.size();
 }
 
@@ -41,13 +41,22 @@ ValidationState Validator::push(double error) {
   ring_[next_] = e;
   next_ = (next_ + 1) % ring_.size();
   count_ = std::min(count_ + 1, ring_.size());
+  // The last min(count, required_consecutive) errors, newest first, are ring_[next_ - 1 - i].
+  const std::size_t span = std::min(count_, config_.required_consecutive);
+  std::size_t good = 0;
+  for (std::size_t i = 0; i < span; ++i) {
+    const std::size_t at = (next_ + ring_.size() - 1 - i) % ring_.size();
+    good += ring_[at] < config_.threshold ? 1 : 0;
+  }
   consecutive_good_ = e < config_.threshold ? consecutive_good_ + 1 : 0;
   if (state_ == ValidationState::Failed) {
     return state_;
   }
   if (count_ == ring_.size() && medianError() > config_.failure_median) {
     state_ = ValidationState::Failed;
-  } else if (consecutive_good_ >= config_.required_consecutive) {
+  } else if (span == config_.required_consecutive &&
+             (consecutive_good_ >= config_.required_consecutive ||
+              good + config_.allowed_misses >= config_.required_consecutive)) {
     state_ = ValidationState::Validated;
   }
   return state_;

@@ -32,9 +32,14 @@ Result<double> exposureRatioError(const PairSet& set, const Response& response,
 
 struct ValidatorConfig {
   double threshold = 0.01;                // per-pair error below this counts as good
-  std::size_t required_consecutive = 30;  // good pairs in a row to validate
-  std::size_t window = 60;                // recent errors kept for the failure test
-  double failure_median = 0.03;           // median over a full window above this -> failed
+  std::size_t required_consecutive = 30;  // pairs in a run that validates (good but for misses)
+  // Of those, this many may be at or above the threshold: validated when the last
+  // required_consecutive pairs hold at most allowed_misses bad ones (0: strictly in a row).
+  // A right model's per-pair errors have a tail (noise, a pair with few samples), and one pair
+  // of 30 over 1 % should not restart the count; a wrong model's are over it more often than not.
+  std::size_t allowed_misses = 2;
+  std::size_t window = 60;       // recent errors kept (>= required_consecutive)
+  double failure_median = 0.03;  // median over a full window above this -> failed
 };
 
 enum class ValidationState {

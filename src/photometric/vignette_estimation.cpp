@@ -21,6 +21,7 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
   }
   // Rows of the linear residual: a + A v, v = (v1, v2, v3), divided by (g1 + k g2) / 2.
   std::vector<Eigen::RowVector4d> rows;
+  std::vector<double> to_relative;  // per row: what turns its residual into a relative one
   constexpr int kRadiusBins = 200;
   std::array<std::size_t, kRadiusBins + 1> radius_hist{};
   for (const PairSet& set : sets) {
@@ -39,7 +40,20 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
       const auto g1 = static_cast<double>(response.inverse(p.m1));
       const auto g2 = static_cast<double>(response.inverse(p.m2));
       const double kg2 = set.k * g2;
-      const double norm = 2.0 / (g1 + kg2);
+      double norm = 2.0 / (g1 + kg2);
+      if (options.weight_by_noise) {
+        // sd of g1 V2 - k g2 V1 for one grey level of noise in each of M1 and M2 (V ~ 1).
+        const auto slope = [&](float m) {
+          const float lo = std::max(m - 1.0F, 0.0F);
+          const float hi = std::min(m + 1.0F, 255.0F);
+          return static_cast<double>(response.inverse(hi) - response.inverse(lo)) /
+                 static_cast<double>(hi - lo);
+        };
+        const double d1 = slope(p.m1);
+        const double d2 = set.k * slope(p.m2);
+        norm = 1.0 / std::max(std::sqrt(d1 * d1 + d2 * d2), 1e-9);
+      }
+      to_relative.push_back(2.0 / (g1 + kg2) / norm);
       const double s1 = static_cast<double>(p.r1) * static_cast<double>(p.r1);
       const double s2 = static_cast<double>(p.r2) * static_cast<double>(p.r2);
       // g1 (1 + v1 s2 + v2 s2^2 + v3 s2^3) - k g2 (1 + v1 s1 + v2 s1^2 + v3 s1^3)
@@ -119,7 +133,11 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
       break;
     }
   }
-  VignetteFit fit{model, rows.size(), r.cwiseAbs().mean(), observed_radius,
+  double relative_sum = 0.0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    relative_sum += std::abs(r[i]) * to_relative[static_cast<std::size_t>(i)];
+  }
+  VignetteFit fit{model, rows.size(), relative_sum / static_cast<double>(n), observed_radius,
                   static_cast<int>(terms)};
   return fit;
 }

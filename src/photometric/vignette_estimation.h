@@ -2,7 +2,8 @@
 // Vignette V(R) = 1 + v1 R^2 + v2 R^4 + v3 R^6 from frame pairs with large radial displacement
 // (DESIGN.md §4, the paper's eq. 2): g(M1) / g(M2) = k V(R1) / V(R2) with g the current response
 // estimate. Multiplied out, g1 V(R2) - k g2 V(R1) = 0 is linear in (v1, v2, v3); each residual is
-// divided by (g1 + k g2) / 2 so that it is a relative error, and the fit is L1 by IRLS (weights
+// divided by its standard deviation for a grey level of noise in M1 and in M2 (weight_by_noise;
+// otherwise by (g1 + k g2) / 2, a relative error), and the fit is L1 by IRLS (weights
 // 1 / max(|r|, eps)), robust to the mismatches and specularities that survive filtering.
 //
 // The returned model is always physical (VignetteModel::physical(): positive, non-increasing on
@@ -41,12 +42,17 @@ struct VignetteEstimationOptions {
   std::size_t min_samples = 100;
   // Fit v3 only when observed_radius >= this; 0 always fits all three terms, > 1 never does.
   double full_model_radius = 0.9;
+  // Weigh each sample by its expected noise: a grey level of noise in M moves g(M) by g'(M),
+  // which relative to g is largest in the dark (the residual is divided by its standard
+  // deviation for one grey level of noise in each of M1 and M2 instead of by (g1 + k g2) / 2).
+  // Off: every sample counts as a relative error. Measured in docs/CALIBRATION.md.
+  bool weight_by_noise = true;
 };
 
 struct VignetteFit {
   VignetteModel model;
   std::size_t samples_used = 0;
-  double mean_abs_residual = 0.0;  // relative units
+  double mean_abs_residual = 0.0;  // relative units (|r| / ((g1 + k g2) / 2)), either weighting
   // The radius (R = 1 at the corners) that 99 % of the usable samples' larger radius stays
   // within (to 0.005): beyond it V is the polynomial's extrapolation. Features rarely sit in
   // the corners (on `autoexp` seeds 1-10: 0.70-0.84), where V falls most.

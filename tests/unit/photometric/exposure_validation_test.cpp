@@ -121,6 +121,7 @@ TEST(Validator, CountsRunsLatchesAndResets) {
   ValidatorConfig cfg;
   cfg.threshold = 0.01;
   cfg.required_consecutive = 3;
+  cfg.allowed_misses = 0;
   cfg.window = 4;
   cfg.failure_median = 0.05;
   Validator v(cfg);
@@ -146,6 +147,36 @@ TEST(Validator, CountsRunsLatchesAndResets) {
     v.push(0.001);
   }
   EXPECT_EQ(v.push(1.0), ValidationState::Validated);
+}
+
+// allowed_misses: a run of required_consecutive pairs may hold that many bad ones; one more
+// and it does not validate until the bad ones have left the last required_consecutive.
+TEST(Validator, ToleratesTheConfiguredNumberOfBadPairsInTheRun) {
+  ValidatorConfig cfg;
+  cfg.threshold = 0.01;
+  cfg.required_consecutive = 5;
+  cfg.allowed_misses = 1;
+  cfg.window = 10;
+  cfg.failure_median = 0.5;
+  Validator v(cfg);
+  EXPECT_EQ(v.push(0.001), ValidationState::Collecting);
+  EXPECT_EQ(v.push(0.02), ValidationState::Collecting);
+  EXPECT_EQ(v.push(0.001), ValidationState::Collecting);
+  EXPECT_EQ(v.push(0.001), ValidationState::Collecting);
+  EXPECT_EQ(v.push(0.001), ValidationState::Validated);  // 4 of the last 5 good
+  v.reset();
+  for (const double e : {0.001, 0.02, 0.001, 0.03, 0.001}) {
+    EXPECT_EQ(v.push(e), ValidationState::Collecting);  // 3 of 5: two misses
+  }
+  EXPECT_EQ(v.push(0.001), ValidationState::Collecting);  // the last 5 still hold 0.02 and 0.03
+  EXPECT_EQ(v.push(0.001), ValidationState::Validated);   // only 0.03 left in the last 5
+  // Without misses allowed the same stream needs 5 good in a row.
+  cfg.allowed_misses = 0;
+  Validator strict(cfg);
+  for (const double e : {0.001, 0.02, 0.001, 0.001, 0.001, 0.001}) {
+    EXPECT_EQ(strict.push(e), ValidationState::Collecting);
+  }
+  EXPECT_EQ(strict.push(0.001), ValidationState::Validated);
 }
 
 }  // namespace

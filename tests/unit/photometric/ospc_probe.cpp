@@ -138,6 +138,22 @@ int main(int argc, char** argv) {
     cc.response_sets = static_cast<std::size_t>(std::atoi(n));
   }
   // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_VIG_WEIGHT")) {
+    cc.vignette.weight_by_noise = std::atoi(n) != 0;
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_MISSES")) {
+    cc.validation.allowed_misses = static_cast<std::size_t>(std::atoi(n));
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_ROUNDS")) {
+    cc.estimate_rounds = std::atoi(n);
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_VSETS")) {
+    cc.vignette_sets = static_cast<std::size_t>(std::atoi(n));
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* lvl = std::getenv("PROBE_LEVEL")) {
     cc.max_feature_level = std::atoi(lvl);
   }
@@ -202,6 +218,11 @@ int main(int argc, char** argv) {
                                                cfg->fps / 1000.0;
       }
       cal.process(f);
+      // NOLINTNEXTLINE(concurrency-mt-unsafe): single-threaded tool
+      if (start == nullptr && std::getenv("PROBE_VAL") != nullptr) {
+        std::printf("val %d %s %.4f\n", i, ph::toString(cal.state()),
+                    cal.stats().last_validation_error);
+      }
     }
   };
   ph::OnlineCalibrator cal;
@@ -423,6 +444,56 @@ int main(int argc, char** argv) {
       auto v2 = ph::estimateVignette(sets, truth_g, cc.vignette);
       if (v2) {
         report("vig fit stored, true g", truth_g, v2->model);
+      }
+      // NOLINTNEXTLINE(concurrency-mt-unsafe): single-threaded tool
+      if (std::getenv("PROBE_VIG_PER_SET") != nullptr) {
+        for (const ph::PairSet& set : sets) {
+          std::vector<double> res;
+          double dr = 0;
+          double mm1 = 0;
+          for (const ph::PixelPair& p : set.pairs) {
+            if (p.m1 < 3 || p.m1 > 252 || p.m2 < 3 || p.m2 > 252)
+              continue;
+            const double g1 = tg(static_cast<double>(p.m1)) * truth_v(static_cast<double>(p.r2));
+            const double g2 =
+                set.k * tg(static_cast<double>(p.m2)) * truth_v(static_cast<double>(p.r1));
+            res.push_back(std::log(g1 / g2));
+            dr += static_cast<double>(p.r2 - p.r1);
+            mm1 += static_cast<double>(p.m1);
+          }
+          if (res.empty())
+            continue;
+          std::sort(res.begin(), res.end());
+          std::printf(
+              "  vset %llu-%llu k %.3f blur %.1f/%.1f n %zu mean dr %+.3f m1 %.0f "
+              "median log res %+.4f\n",
+              static_cast<unsigned long long>(set.frame1),
+              static_cast<unsigned long long>(set.frame2), set.k, blur_px[set.frame1],
+              blur_px[set.frame2], res.size(), dr / static_cast<double>(res.size()),
+              mm1 / static_cast<double>(res.size()), res[res.size() / 2]);
+        }
+      }
+      {
+        std::vector<std::pair<double, std::size_t>> vb;
+        for (std::size_t i = 0; i < sets.size(); ++i) {
+          const double b1 = blur_px[sets[i].frame1];
+          const double b2 = blur_px[sets[i].frame2];
+          vb.push_back({std::max(b1, b2), i});
+        }
+        std::sort(vb.begin(), vb.end());
+        for (int part = 0; part < 3; ++part) {
+          std::vector<ph::PairSet> sub;
+          const std::size_t a = vb.size() * static_cast<std::size_t>(part) / 3;
+          const std::size_t b = vb.size() * static_cast<std::size_t>(part + 1) / 3;
+          for (std::size_t i = a; i < b; ++i)
+            sub.push_back(sets[vb[i].second]);
+          auto vs = ph::estimateVignette(sub, truth_g, cc.vignette);
+          char name[64];
+          std::snprintf(name, sizeof name, "VIG blur third %d (<=%.1f)", part,
+                        b > a ? vb[b - 1].first : 0.0);
+          if (vs)
+            report(name, truth_g, vs->model);
+        }
       }
       // Which radii the vignette samples reach, and the error within / beyond them.
       std::vector<double> radii;

@@ -42,6 +42,43 @@ TEST(VignetteEstimation, RecoversPhysicalVignettesWithTheTrueResponse) {
   }
 }
 
+// A grey level of noise moves g(M) the more, relative to g, the darker the pixel: on a scene with
+// many dark samples (radiances down to 0.3 % of the brightest) and 2.5 grey levels of noise, the
+// fit that weighs each sample by its expected noise is closer to the truth than the one that
+// counts every sample as a relative error.
+TEST(VignetteEstimation, WeighingSamplesByTheirNoiseHelpsOnDarkNoisySamples) {
+  const VignetteModel truth{-0.5, 0.1, -0.05};
+  const Response response = Response::builtin();
+  double sum_uniform = 0.0;
+  double sum_noise = 0.0;
+  int better = 0;
+  constexpr int kSeeds = 8;
+  for (int seed = 0; seed < kSeeds; ++seed) {
+    SyntheticOptions o = vignettePairs(200 + static_cast<std::uint64_t>(seed));
+    o.noise = 2.5;
+    o.sets = 20;
+    o.samples_per_set = 200;
+    const auto data = makePairs(response, truth, o);
+    VignetteEstimationOptions uniform;
+    uniform.weight_by_noise = false;
+    VignetteEstimationOptions weighted;
+    weighted.weight_by_noise = true;
+    auto a = estimateVignette(data.sets, response, uniform);
+    auto b = estimateVignette(data.sets, response, weighted);
+    ASSERT_TRUE(a && b);
+    EXPECT_TRUE(b->model.physical());
+    const double ea = vignetteRmse(a->model, truth);
+    const double eb = vignetteRmse(b->model, truth);
+    std::printf("seed %d: RMSE uniform %.3f %%, weighted by noise %.3f %%\n", seed, 100.0 * ea,
+                100.0 * eb);
+    sum_uniform += ea;
+    sum_noise += eb;
+    better += eb < ea ? 1 : 0;
+  }
+  EXPECT_LT(sum_noise, 0.8 * sum_uniform);
+  EXPECT_GE(better, kSeeds * 3 / 4);
+}
+
 // The same pair sets without the samples beyond max_radius (as if no feature sat near the
 // corners). `kept` holds the pairs the returned sets point into.
 std::vector<PairSet> within(const std::vector<PairSet>& sets, float max_radius,
