@@ -55,8 +55,7 @@ ValidationState Validator::push(double error) {
   if (count_ == ring_.size() && medianError() > config_.failure_median) {
     state_ = ValidationState::Failed;
   } else if (span == config_.required_consecutive &&
-             (consecutive_good_ >= config_.required_consecutive ||
-              good + config_.allowed_misses >= config_.required_consecutive)) {
+             good + config_.allowed_misses >= config_.required_consecutive) {
     state_ = ValidationState::Validated;
   }
   return state_;

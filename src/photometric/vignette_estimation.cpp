@@ -19,7 +19,8 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
       !(options.full_model_radius >= 0.0)) {
     return usageError("vignette estimation: bad options");
   }
-  // Rows of the linear residual: a + A v, v = (v1, v2, v3), divided by (g1 + k g2) / 2.
+  // Rows of the linear residual: a + A v, v = (v1, v2, v3), each divided by its noise's standard
+  // deviation (weight_by_noise) or by (g1 + k g2) / 2.
   std::vector<Eigen::RowVector4d> rows;
   std::vector<double> to_relative;  // per row: what turns its residual into a relative one
   constexpr int kRadiusBins = 200;
