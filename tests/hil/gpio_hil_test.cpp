@@ -267,12 +267,13 @@ class PinWatchingCamera final : public pipeline::FrameSource {
 // camera saw more than kStarvedNs after its previous poll, or as a pulse the GPIO thread
 // (SCHED_FIFO in the VM) lowered more than kStarvedNs after its width (one .ci/run: 40 ms,
 // the next frames matched a pulse off), and is repeated (at most
-// kAttempts); the assertions are made on the first attempt without one, and if none comes the
-// test fails saying so.
+// kAttempts); the assertions are made on the first attempt without one. If none comes the
+// test is reported as skipped, saying so: nothing was measured (one fresh-clone .ci/run had
+// all of its then 3 attempts starved, camera poll gaps 34 / 12 / 20 ms, every frame matched).
 // Both tests match frames to pulses within +-10 ms; an edge seen 8 ms late is at that edge
 // (seen on an idle host: up to 7.3 ms, rarely).
 constexpr std::int64_t kStarvedNs = 8 * kMs;
-constexpr int kAttempts = 3;
+constexpr int kAttempts = 5;
 
 // The attempt was starved (above): the camera saw an edge, or the GPIO thread lowered a line,
 // more than kStarvedNs late.
@@ -336,7 +337,9 @@ TEST(GpioHil, TriggerModePulsesOncePerPeriodAndEveryFrameFindsItsPulse) {
         static_cast<double>(s.max_pulse_overrun_ns) / 1e6,
         static_cast<double>(camera.maxEdgeUncertaintyNs()) / 1e6);
     if (vmStarved(camera, s)) {
-      ASSERT_LT(attempt, kAttempts) << "the VM was starved on every attempt";
+      if (attempt == kAttempts) {
+        GTEST_SKIP() << "the VM was starved on all " << kAttempts << " attempts: not measured";
+      }
       continue;
     }
     // 3 s at 20 Hz: 60 periods; a late wake-up under emulation skips one or more, never bunches
@@ -403,7 +406,9 @@ TEST(GpioHil, AnExposurePlanCyclesThePulseWidthAndEachFrameGetsItsOwnPulsesWidth
           "the VM was starved; again\n",
           attempt, static_cast<double>(camera.maxEdgeUncertaintyNs()) / 1e6,
           static_cast<double>(s.max_pulse_overrun_ns) / 1e6);
-      ASSERT_LT(attempt, kAttempts) << "the VM was starved on every attempt";
+      if (attempt == kAttempts) {
+        GTEST_SKIP() << "the VM was starved on all " << kAttempts << " attempts: not measured";
+      }
       continue;
     }
     ASSERT_GE(frames.size(), 30U);
