@@ -35,8 +35,6 @@ pipeline::InlineCalibrationConfig inlineCalibrationConfig(const AppConfig& cfg, 
   c.vignette_gap = a.vignette_gap;
   c.response_max_gap = std::min(8, a.history_frames - 1);
   c.estimate_every = a.estimate_every;
-  // Room for every tracked feature's samples in a pair.
-  c.pairs_per_set = c.max_tracks * ph::samplesPerMatch(c.correspondences);
   c.response.model = a.response_model == "quadratic" ? ph::ResponseModelKind::Quadratic
                                                      : ph::ResponseModelKind::Emor;
   c.response.emor_coefficients = a.emor_coefficients;

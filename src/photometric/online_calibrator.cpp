@@ -49,10 +49,14 @@ Result<void> OnlineCalibrator::configure(const CalibratorConfig& config,
         config.history, config.vignette_gap, config.response_max_gap));
   }
   if (config.vignette_gap < 1 || config.response_max_gap < 1 || config.estimate_every < 1 ||
-      config.response_sets < 1 || config.vignette_sets < 1 || config.pairs_per_set < 9) {
+      config.response_sets < 1 || config.vignette_sets < 1 || config.max_tracks < 1 ||
+      (config.pairs_per_set != 0 && config.pairs_per_set < 9)) {
     return usageError("calibration: gaps, estimate_every and sample stores must be positive");
   }
   config_ = config;
+  if (config_.pairs_per_set == 0) {
+    config_.pairs_per_set = config_.max_tracks * samplesPerMatch(config_.correspondences);
+  }
   basis_ = std::move(basis);
   if (config_.response.model == ResponseModelKind::Emor && !basis_) {
     config_.response.model = ResponseModelKind::Quadratic;

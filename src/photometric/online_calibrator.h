@@ -87,7 +87,9 @@ struct CalibratorConfig {
   // ... for the vignette fit: its samples are dark and its radial motion small, so it is noise-
   // bound; three times the response's (docs/CALIBRATION.md: 0.3-1.5 % instead of 0.3-2.3 %)
   std::size_t vignette_sets = 144;
-  std::size_t pairs_per_set = 4608;  // PixelPairs per stored pair (512 matches x 9 samples)
+  // PixelPairs per stored pair; 0: room for every track's samples, max_tracks x
+  // samplesPerMatch(correspondences).
+  std::size_t pairs_per_set = 0;
   CorrespondenceOptions correspondences;
   ResponseEstimationOptions response;
   VignetteEstimationOptions vignette;
