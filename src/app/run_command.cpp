@@ -688,6 +688,14 @@ int runCommand(const RunOptions& options) {
                  {"estimates_held", snap.estimates_held}};
     c["thread"] = {{"fell_back", calibration.threadOutcome().fell_back},
                    {"reason", calibration.threadOutcome().reason}};
+    // Off the frame path (tracking never waits for it), so reported rather than required zero.
+    c["thread"]["heap_allocations"] =
+        alloc::available()
+            ? json{{"frames_with_estimate", snap.frames_with_estimate},
+                   {"in_estimates", snap.allocations_in_estimates},
+                   {"in_other_frames_estimating", snap.allocations_other_frames_estimating},
+                   {"in_other_frames_validated", snap.allocations_other_frames_validated}}
+            : json(nullptr);
     j["calibration"] = c;
     j["calibration_validated_frame"] =
         cal.stats().validated_at_frame >= 0 ? json(cal.stats().validated_at_frame) : json();

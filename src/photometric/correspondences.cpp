@@ -241,6 +241,17 @@ CorrespondenceStats& CorrespondenceStats::operator+=(const CorrespondenceStats& 
   return *this;
 }
 
+void CorrespondenceWorkspace::reserve(std::size_t max_matches,
+                                      const CorrespondenceOptions& options) {
+  state.reserve(max_matches);
+  displacement.reserve(max_matches);
+  angle.reserve(max_matches);
+  const auto blocks = static_cast<std::size_t>(std::max(options.blocks_x, 1)) *
+                      static_cast<std::size_t>(std::max(options.blocks_y, 1));
+  histogram.reserve(blocks * (static_cast<std::size_t>(std::max(options.angle_bins, 4)) + 1));
+  modal.reserve(blocks);
+}
+
 std::size_t samplesPerMatch(const CorrespondenceOptions& options) {
   if (options.sample == SampleMode::Flat) {
     return options.flat_average

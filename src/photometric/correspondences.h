@@ -106,6 +106,10 @@ std::size_t samplesPerMatch(const CorrespondenceOptions& options);
 
 // Scratch reused across calls (grows to the largest match count, then no allocation).
 struct CorrespondenceWorkspace {
+  // Room for up to max_matches matches with these options: filterCorrespondences then does not
+  // allocate (the calibrator reserves once, in configure()).
+  void reserve(std::size_t max_matches, const CorrespondenceOptions& options);
+
   std::vector<std::uint8_t> state;
   std::vector<float> displacement;
   std::vector<float> angle;

@@ -81,6 +81,7 @@ Result<void> OnlineCalibrator::configure(const CalibratorConfig& config,
   newest_ = 0;
   filled_ = 0;
   matches_.reserve(config_.max_tracks);
+  corr_ws_.reserve(config_.max_tracks, config_.correspondences);
   scratch_pairs_.resize(config_.pairs_per_set);
   ratio_ws_.reserve(config_.pairs_per_set);
   for (auto* store : {&response_store_, &vignette_store_}) {

@@ -7,6 +7,7 @@
 #include <spdlog/spdlog.h>
 
 #include "photometric/correction.h"
+#include "pipeline/alloc_counter.h"
 
 namespace lumaslam::pipeline {
 
@@ -148,6 +149,10 @@ bool InlineCalibration::replayedUpTo(std::uint64_t s) const {
 
 void InlineCalibration::consume(photometric::CalibrationFrame& frame) {
   consuming_ = frame.sequence;
+  const std::uint64_t allocs_before = alloc::threadCount();
+  const bool was_validated = calibrator_.state() == photometric::CalibrationState::Validated;
+  const std::uint64_t attempts_before =
+      calibrator_.stats().estimates + calibrator_.stats().estimate_failures;
   const photometric::CalibratorUpdate u = calibrator_.process(frame);
   const photometric::CalibrationState s = calibrator_.state();
   state_.store(static_cast<int>(s), std::memory_order_relaxed);
@@ -176,6 +181,16 @@ void InlineCalibration::consume(photometric::CalibrationFrame& frame) {
     } else {
       held_.fetch_add(1, std::memory_order_relaxed);
     }
+  }
+  const std::uint64_t allocs = alloc::threadCount() - allocs_before;
+  if (u.validated || u.reopened ||
+      calibrator_.stats().estimates + calibrator_.stats().estimate_failures != attempts_before) {
+    estimate_frames_.fetch_add(1, std::memory_order_relaxed);
+    estimate_allocs_.fetch_add(allocs, std::memory_order_relaxed);
+  } else if (was_validated) {
+    validated_allocs_.fetch_add(allocs, std::memory_order_relaxed);
+  } else {
+    estimating_allocs_.fetch_add(allocs, std::memory_order_relaxed);
   }
   consumed_up_to_.store(frame.sequence + 1, std::memory_order_release);
   processed_.fetch_add(1, std::memory_order_release);  // after publish(): the replay gate
@@ -221,6 +236,10 @@ CalibrationSnapshot InlineCalibration::snapshot() const {
   s.estimates_held = held_.load(std::memory_order_relaxed);
   s.validated_at_frame = validated_at_.load(std::memory_order_relaxed);
   s.reopened = reopened_.load(std::memory_order_relaxed);
+  s.frames_with_estimate = estimate_frames_.load(std::memory_order_relaxed);
+  s.allocations_in_estimates = estimate_allocs_.load(std::memory_order_relaxed);
+  s.allocations_other_frames_estimating = estimating_allocs_.load(std::memory_order_relaxed);
+  s.allocations_other_frames_validated = validated_allocs_.load(std::memory_order_relaxed);
   return s;
 }
 

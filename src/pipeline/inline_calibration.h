@@ -71,6 +71,15 @@ struct CalibrationSnapshot {
   std::uint64_t estimates_held = 0;  // estimates not published: too close to the last tables
   std::int64_t validated_at_frame = -1;
   std::uint64_t reopened = 0;
+  // Heap allocations on the calibration thread (alloc::threadCount(); 0 when not counted): in
+  // the frames that ran an estimation, validated or re-opened (fits; baking, publishing and
+  // saving), and in the other frames before and after validation. The thread is off the frame
+  // path; the other frames are required to allocate nothing (CalibrateCli.RunStartsFromASaved
+  // Calibration...), the estimating ones are reported (~10-20k allocations each, the fits).
+  std::uint64_t frames_with_estimate = 0;
+  std::uint64_t allocations_in_estimates = 0;
+  std::uint64_t allocations_other_frames_estimating = 0;
+  std::uint64_t allocations_other_frames_validated = 0;
 };
 
 class InlineCalibration final : public ReplayGate {
@@ -156,6 +165,10 @@ class InlineCalibration final : public ReplayGate {
   std::atomic<int> state_{0};
   std::atomic<std::int64_t> validated_at_{-1};
   std::atomic<std::uint64_t> reopened_{0};
+  std::atomic<std::uint64_t> estimate_frames_{0};
+  std::atomic<std::uint64_t> estimate_allocs_{0};
+  std::atomic<std::uint64_t> estimating_allocs_{0};
+  std::atomic<std::uint64_t> validated_allocs_{0};
 };
 
 }  // namespace lumaslam::pipeline

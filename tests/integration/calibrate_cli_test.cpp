@@ -256,6 +256,15 @@ TEST_F(CalibrateCli, RunStartsFromASavedCalibrationAndReopensAWrongOne) {
   const auto& alloc = s["heap_allocations_after_warmup"];
   if (alloc["counting_available"].get<bool>()) {  // not in sanitizer builds
     EXPECT_EQ(alloc["per_frame_path"], 0) << alloc.dump();
+    // The calibration thread allocates only in the frames that estimate, validate or re-open
+    // (fits, baking, saving): not in those that pair and store samples, nor in those that only
+    // re-check once validated (this run has many: it validates early on the saved calibration).
+    const json& ca = s["calibration"]["thread"]["heap_allocations"];
+    ASSERT_TRUE(ca.is_object()) << s["calibration"]["thread"].dump();
+    EXPECT_EQ(ca["in_other_frames_estimating"], 0) << ca.dump();
+    EXPECT_EQ(ca["in_other_frames_validated"], 0) << ca.dump();
+    EXPECT_GT(s["calibration"]["frames"].get<long>(),
+              s["calibration_validated_frame"].get<long>() + 50);
   }
   EXPECT_GT(s["photometric"]["tables_swapped"].get<int>(), 0);  // the saved tables were used
 
