@@ -688,7 +688,8 @@ int runCommand(const RunOptions& options) {
                  {"estimates_held", snap.estimates_held}};
     c["thread"] = {{"fell_back", calibration.threadOutcome().fell_back},
                    {"reason", calibration.threadOutcome().reason}};
-    // Off the frame path (tracking never waits for it), so reported rather than required zero.
+    // Off the frame path (at a camera's pace tracking never waits for it): reported, not required
+    // to be zero (but see CalibrationSnapshot).
     c["thread"]["heap_allocations"] =
         alloc::available()
             ? json{{"frames_with_estimate", snap.frames_with_estimate},
