@@ -41,7 +41,8 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
       const auto g1 = static_cast<double>(response.inverse(p.m1));
       const auto g2 = static_cast<double>(response.inverse(p.m2));
       const double kg2 = set.k * g2;
-      double norm = 2.0 / (g1 + kg2);
+      const double relative = 2.0 / (g1 + kg2);  // 1 / ((g1 + k g2) / 2)
+      double norm = relative;
       if (options.weight_by_noise) {
         // sd of g1 V2 - k g2 V1 for one grey level of noise in each of M1 and M2 (V ~ 1).
         const auto slope = [&](float m) {
@@ -54,7 +55,7 @@ Result<VignetteFit> estimateVignette(std::span<const PairSet> sets, const Respon
         const double d2 = set.k * slope(p.m2);
         norm = 1.0 / std::max(std::sqrt(d1 * d1 + d2 * d2), 1e-9);
       }
-      to_relative.push_back(2.0 / (g1 + kg2) / norm);
+      to_relative.push_back(relative / norm);
       const double s1 = static_cast<double>(p.r1) * static_cast<double>(p.r1);
       const double s2 = static_cast<double>(p.r2) * static_cast<double>(p.r2);
       // g1 (1 + v1 s2 + v2 s2^2 + v3 s2^3) - k g2 (1 + v1 s1 + v2 s1^2 + v3 s1^3)
