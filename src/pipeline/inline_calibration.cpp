@@ -151,8 +151,10 @@ void InlineCalibration::consume(photometric::CalibrationFrame& frame) {
   consuming_ = frame.sequence;
   const std::uint64_t allocs_before = alloc::threadCount();
   const bool was_validated = calibrator_.state() == photometric::CalibrationState::Validated;
-  const std::uint64_t attempts_before =
-      calibrator_.stats().estimates + calibrator_.stats().estimate_failures;
+  const auto attempts = [this] {
+    return calibrator_.stats().estimates + calibrator_.stats().estimate_failures;
+  };
+  const std::uint64_t attempts_before = attempts();
   const photometric::CalibratorUpdate u = calibrator_.process(frame);
   const photometric::CalibrationState s = calibrator_.state();
   state_.store(static_cast<int>(s), std::memory_order_relaxed);
@@ -183,8 +185,7 @@ void InlineCalibration::consume(photometric::CalibrationFrame& frame) {
     }
   }
   const std::uint64_t allocs = alloc::threadCount() - allocs_before;
-  if (u.validated || u.reopened ||
-      calibrator_.stats().estimates + calibrator_.stats().estimate_failures != attempts_before) {
+  if (u.validated || u.reopened || attempts() != attempts_before) {
     estimate_frames_.fetch_add(1, std::memory_order_relaxed);
     estimate_allocs_.fetch_add(allocs, std::memory_order_relaxed);
   } else if (was_validated) {
