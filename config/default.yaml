@@ -60,6 +60,9 @@ photometric:
 features:
   track: auto             # ORB tracking on the tracking thread: auto (when --photometric online
                           # needs the tracks) or always (max_features: photometric.max_features)
+  downscale: -1           # with --photometric online: 0 on the full frame, 1 on the frame halved
+                          # (2x2 mean; about a quarter of the cost); -1 halved when the SLAM
+                          # runs halved (slam.preset embedded). Otherwise the full frame.
 
 # The SLAM (docs/DIRECT.md): direct visual odometry on the corrected frames, initialised from
 # the ORB tracks (which it turns on).

@@ -311,6 +311,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
   {
     Section s = top.child("features");
     s.choice<bool>("track", {{"auto", false}, {"always", true}}, &cfg.features.always);
+    s.integer("downscale", -1, 1, &cfg.features.downscale);
     s.rejectUnknown();
   }
   {

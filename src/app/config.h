@@ -77,6 +77,10 @@ struct AppConfig {
     // auto: only when the inline calibration consumes the tracks; always: also without it
     // (what the SLAM stages will need; today it measures the tracking cost on its own).
     bool always = false;
+    // With the inline calibration: 0 on the full frame; 1 on the frame halved (a quarter of
+    // the cost); -1 halved when the SLAM runs halved (embedded preset). Without it (tracks only
+    // to initialise the SLAM) always the full frame.
+    int downscale = -1;
   } features;
   // The SLAM on the tracking thread (src/slam/direct; docs/DIRECT.md).
   struct Slam {

@@ -396,6 +396,7 @@ int runCommand(const RunOptions& options) {
       });
     }
   }
+  const int odometry_downscale = slam ? slamDownscale(*cfg, in.width, in.height) : 0;
   pipeline::FrontEndConfig fe;
   fe.width = in.width;
   fe.height = in.height;
@@ -404,6 +405,8 @@ int runCommand(const RunOptions& options) {
     tc.orb.max_features = cfg->calibration.max_features;
     tc.max_tracks = cfg->calibration.max_features;
     fe.tracker = tc;
+    // With the inline calibration; -1: halved when the odometry is (the embedded preset).
+    fe.downscale = cfg->features.downscale >= 0 ? cfg->features.downscale : odometry_downscale;
   }
   pipeline::FrontEndStage frontend;
   if (auto r = frontend.configure(fe, online ? &calibration : nullptr); !r) {
@@ -421,7 +424,6 @@ int runCommand(const RunOptions& options) {
   // is used through its pinhole part: geometric rectification is not in the pipeline yet.
   pipeline::MappingStage odometry;
   pipeline::TrackingStage tracking;
-  int odometry_downscale = 0;
   bool sync_mapping = false;
   if (slam) {
     const CameraSpec& cam = in.camera;
@@ -436,7 +438,6 @@ int runCommand(const RunOptions& options) {
           in.path, toString(cam.model));
     }
     pipeline::OdometryStageConfig oc;
-    odometry_downscale = slamDownscale(*cfg, in.width, in.height);
     oc.downscale = odometry_downscale;
     oc.odometry = odometryConfig(*cfg, in.width >> oc.downscale, in.height >> oc.downscale);
     oc.camera = {cam.params[0], cam.params[1], cam.params[2], cam.params[3]};
@@ -671,7 +672,9 @@ int runCommand(const RunOptions& options) {
   if (!slam) {
     j["slam"] = {{"enabled", false}, {"reason", slam_off_reason}};
   }
-  j["features"] = {{"tracking", frontend.tracker() != nullptr},
+  j["features"] = {{"tracking", frontend.tracking()},
+                   {"resolution", fmt::format("{}x{}", in.width >> frontend.downscale(),
+                                              in.height >> frontend.downscale())},
                    {"tracked_features", frontend.trackedFeatures()},
                    {"tracking_errors", frontend.trackingErrors()}};
   if (online) {

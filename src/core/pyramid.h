@@ -58,18 +58,10 @@ class ImagePyramid {
     }
   }
 
-  [[nodiscard]] int levels() const { return num_levels_; }
-  [[nodiscard]] ImageView<T> level(int l) {
-    assert(l >= 0 && l < num_levels_);
-    return levels_[l].view();
-  }
-  [[nodiscard]] ImageView<const T> level(int l) const {
-    assert(l >= 0 && l < num_levels_);
-    return levels_[l].view();
-  }
-
- private:
+  // dst = the 2x2 box mean of src (dst no larger than half of src; integers rounded to
+  // nearest). One pyramid step, for callers that need a single halved image.
   static void downsample(ImageView<const T> src, ImageView<T> dst) {
+    assert(2 * dst.width() <= src.width() && 2 * dst.height() <= src.height());
     for (int y = 0; y < dst.height(); ++y) {
       const T* r0 = src.row(2 * y);
       const T* r1 = src.row(2 * y + 1);
@@ -86,6 +78,17 @@ class ImagePyramid {
     }
   }
 
+  [[nodiscard]] int levels() const { return num_levels_; }
+  [[nodiscard]] ImageView<T> level(int l) {
+    assert(l >= 0 && l < num_levels_);
+    return levels_[l].view();
+  }
+  [[nodiscard]] ImageView<const T> level(int l) const {
+    assert(l >= 0 && l < num_levels_);
+    return levels_[l].view();
+  }
+
+ private:
   std::array<Image<T>, kMaxLevels> levels_;
   int num_levels_ = 0;
 };

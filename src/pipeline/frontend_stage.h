@@ -13,8 +13,10 @@
 #include <atomic>
 #include <cstdint>
 #include <optional>
+#include <span>
 
 #include "core/error.h"
+#include "core/image.h"
 #include "pipeline/inline_calibration.h"
 #include "pipeline/stage.h"
 #include "slam/features/feature_tracker.h"
@@ -30,12 +32,28 @@ struct FrontEndConfig {
   bool ignore_exposure = false;
   // Track features (needed by the inline calibration; later by tracking itself).
   std::optional<features::TrackerConfig> tracker;
+  // 1: with the inline calibration, features are tracked on the raw frame halved (2x2 box
+  // mean; the embedded preset, whose SLAM runs at half resolution too), at about a quarter of
+  // the full frame's cost. `tracker` is given for the full frame; the halving stands in for its
+  // first pyramid levels (halvedTrackerConfig). Tracks are reported in full-frame pixels (the
+  // slot's, for the SLAM) and with the full frame's level of the same scale (the
+  // calibration's), which samples the full frame as before. Without a calibration nothing is
+  // halved: the tracks then only initialise the SLAM, and the full frame's did that better.
+  int downscale = 0;
 };
+
+// `full`, a tracker for a full frame, on the frame halved: the pyramid levels the halving
+// covers (log 2 / log scale_factor, rounded) are dropped, and the level-0 grid cells halved so
+// that features are as dense in the scene as before. The search radii (pixels of a track's
+// level) stay: the same motion is half as many pixels, so the windows reach twice as far.
+features::TrackerConfig halvedTrackerConfig(const features::TrackerConfig& full);
+// Pyramid levels a halving stands for at this scale factor (4 at 1.2).
+int levelsPerHalving(float scale_factor);
 
 class FrontEndStage final : public Stage {
  public:
   // calibration: where frames and tracks are offered (nullptr: none). Allocates.
-  Result<void> configure(const FrontEndConfig& config, InlineCalibration* calibration);
+  Result<void> configure(const FrontEndConfig& config, CalibrationFeed* calibration);
 
   [[nodiscard]] const char* name() const override { return "frontend"; }
   [[nodiscard]] const char* threadName() const override { return "tracking"; }
@@ -49,20 +67,23 @@ class FrontEndStage final : public Stage {
   // Counters (tracking thread, or after join()).
   [[nodiscard]] std::uint64_t trackedFeatures() const { return tracked_features_; }
   [[nodiscard]] std::uint64_t trackingErrors() const { return tracking_errors_; }
-  // The tracker's tracks() belong to the last processed frame (its tracking did not fail).
-  [[nodiscard]] bool tracksOk() const { return tracks_ok_; }
-  [[nodiscard]] const features::FeatureTracker* tracker() const {
-    return tracker_enabled_ ? &tracker_ : nullptr;
-  }
+  // 1: features are tracked on the frame halved (FrontEndConfig::downscale, with a calibration).
+  [[nodiscard]] int downscale() const { return halved_ ? 1 : 0; }
+  [[nodiscard]] bool tracking() const { return tracker_enabled_; }
 
  private:
   FrontEndConfig config_;
   bool tracker_enabled_ = false;
-  features::FeatureTracker tracker_;
-  InlineCalibration* calibration_ = nullptr;
+  // Hands a frame and its tracks to the calibration.
+  void offer(const FrameSlot& slot, std::span<const features::Track> tracks);
+
+  features::FeatureTracker tracker_;  // on the frame, or on half_
+  bool halved_ = false;
+  ImageU8 half_;          // the raw frame halved
+  int level_offset_ = 0;  // full-frame levels a halving stands for
+  CalibrationFeed* calibration_ = nullptr;
   std::uint64_t tracked_features_ = 0;
   std::uint64_t tracking_errors_ = 0;
-  bool tracks_ok_ = false;
   const std::atomic<bool>* tracks_wanted_ = nullptr;
   bool paused_ = false;
 };

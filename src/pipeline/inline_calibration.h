@@ -82,7 +82,22 @@ struct CalibrationSnapshot {
   std::uint64_t allocations_other_frames_validated = 0;
 };
 
-class InlineCalibration final : public ReplayGate {
+// Where the front end hands over each frame with its tracks (InlineCalibration; in tests, a
+// recorder). beginFrame/commitFrame/frameHandled as InlineCalibration's below.
+class CalibrationFeed {
+ public:
+  CalibrationFeed() = default;
+  CalibrationFeed(const CalibrationFeed&) = delete;
+  CalibrationFeed& operator=(const CalibrationFeed&) = delete;
+  CalibrationFeed(CalibrationFeed&&) = delete;
+  CalibrationFeed& operator=(CalibrationFeed&&) = delete;
+  virtual ~CalibrationFeed() = default;
+  virtual photometric::CalibrationFrame* beginFrame() = 0;
+  virtual void commitFrame() = 0;
+  virtual void frameHandled(std::uint64_t sequence) = 0;
+};
+
+class InlineCalibration final : public ReplayGate, public CalibrationFeed {
  public:
   InlineCalibration() = default;
   InlineCalibration(const InlineCalibration&) = delete;
@@ -105,11 +120,11 @@ class InlineCalibration final : public ReplayGate {
   void stop();           // processes what is queued, then joins
 
   // Producer side (tracking thread): a record to fill, or nullptr (frame not offered).
-  photometric::CalibrationFrame* beginFrame();
-  void commitFrame();
+  photometric::CalibrationFrame* beginFrame() override;
+  void commitFrame() override;
   // Producer side: frame `sequence` has been through the front end (offered or not; every
   // frame, for the replay gate).
-  void frameHandled(std::uint64_t sequence) {
+  void frameHandled(std::uint64_t sequence) override {
     handled_.store(sequence + 1, std::memory_order_release);
   }
   // The replay gate (PhotometricStage::setReplayGate): every frame up to s handled by the front

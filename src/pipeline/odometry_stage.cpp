@@ -34,7 +34,7 @@ bool calibratedFrame(const OdometryStageConfig& c, const FrameSlot& slot) {
 
 Result<void> MappingStage::configure(const OdometryStageConfig& config,
                                      const FrontEndStage* frontend) {
-  if (frontend == nullptr || frontend->tracker() == nullptr) {
+  if (frontend == nullptr || !frontend->tracking()) {
     return usageError("odometry: the front end must track features (initialisation uses them)");
   }
   if (config.downscale < 0 || config.downscale > 1 ||

@@ -136,14 +136,14 @@ TEST_F(SlamCli, SynchronousMappingIsDeterministic) {
 // preset leaves out this suite (its filter excludes "Accuracy."); the dev and release runs keep it.
 class SlamCliAccuracy : public SlamCli {
  protected:
-  // Runs `seq` with the embedded preset and the true calibration into dir_ / name; returns
-  // eval's JSON and the run's stats.json, and checks that every frame was tracked or waited
-  // for the initialisation, none lost.
-  std::pair<json, json> embedded(const fs::path& seq, const std::string& name,
-                                 std::uint64_t frames) {
+  // Runs `seq` with the embedded preset and the true calibration (or `photometric`) into
+  // dir_ / name; returns eval's JSON and the run's stats.json, and checks that every frame was
+  // tracked or waited for the initialisation, none lost.
+  std::pair<json, json> embedded(const fs::path& seq, const std::string& name, std::uint64_t frames,
+                                 const std::string& photometric = "file") {
     std::ofstream(dir_ / "embedded.yaml") << "slam:\n  preset: embedded\n";
     const fs::path out = dir_ / name;
-    json e = slam(seq, "file", out, (dir_ / "embedded.yaml").string());
+    json e = slam(seq, photometric, out, (dir_ / "embedded.yaml").string());
     json s = readJson(out / "stats.json");
     EXPECT_EQ(s["slam"]["preset"], "embedded");
     EXPECT_EQ(s["lost"], 0);
@@ -228,6 +228,30 @@ TEST_F(SlamCliAccuracy, EmbeddedPresetTracksAtHalfResolution) {
   // Measured 0.157 % (0.148 % without the second activation pass; the default preset at full
   // resolution: 0.06 % on the whole 300 frames).
   EXPECT_LT(ate, 0.4) << e["ate"].dump();
+}
+
+// With the inline calibration the front end tracks ORB features on every frame for it; the
+// embedded preset tracks them on the frame halved, as its odometry runs (features.downscale),
+// at about a quarter of the cost. The calibration still samples the full frame at the tracks'
+// full-frame positions: at a fixed exposure it fits the vignette alone and corrects with it.
+TEST_F(SlamCliAccuracy, EmbeddedPresetTracksFeaturesAtHalfResolutionForTheCalibration) {
+  const auto [e, s] = embedded(sim("const", 1, 150, 640), "embedded-online", 150, "online");
+  EXPECT_EQ(s["features"]["resolution"], "320x240");
+  EXPECT_EQ(s["slam"]["resolution"], "320x240");
+  EXPECT_GT(s["calibration"]["vignette_only_estimates"].get<std::uint64_t>(), 0U)
+      << s["calibration"].dump();
+  EXPECT_GT(s["photometric"]["tables_swapped"].get<std::uint64_t>(), 0U);
+  const json& alloc = s["heap_allocations_after_warmup"];
+  if (alloc["counting_available"].get<bool>()) {  // not in sanitizer builds
+    EXPECT_EQ(alloc["per_frame_path"], 0) << alloc.dump();
+  }
+  const double ate = e["ate"]["rmse_rel_path_pct"].get<double>();
+  std::printf("embedded online, const seed 1 640x480 150 frames: ATE %.3f %% of path\n", ate);
+  // Measured 0.447 % (0.320 % with the features tracked on the full frame, 0.157 % with the true
+  // calibration). The embedded preset has no accuracy bar of its own; this bound, about twice
+  // the measured error, catches a broken hand-over (tracks at the wrong scale give the
+  // calibration pairs of different scene points).
+  EXPECT_LT(ate, 1.0) << e["ate"].dump();
 }
 
 // A pan: on autoexp seed 2 around frames 550-575 the camera turns onto a part of the room

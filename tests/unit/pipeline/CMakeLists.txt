@@ -12,6 +12,8 @@ lumaslam_add_test(pipeline_triple_buffer_test SOURCES triple_buffer_test.cpp DEP
                   LABELS unit)
 lumaslam_add_test(pipeline_inline_calibration_test SOURCES inline_calibration_test.cpp
                   DEPS lumaslam_pipeline LABELS unit)
+lumaslam_add_test(pipeline_frontend_test SOURCES frontend_test.cpp DEPS lumaslam_pipeline
+                  LABELS unit)
 lumaslam_add_test(pipeline_thread_table_test SOURCES thread_table_test.cpp
                   DEPS lumaslam_pipeline LABELS unit)
 
