@@ -10,14 +10,51 @@
 namespace lumaslam::photometric::detail {
 namespace {
 
+// Every vector and matrix one solve needs, allocated once per solve (not per Newton step: the
+// calibration thread's estimates made ~20 000 allocations each, nearly all here).
+struct Workspace {
+  Workspace(Eigen::Index n, Eigen::Index m)
+      : Hs(n, n),
+        fs(n),
+        x(n),
+        xt(n),
+        hx(n),
+        grad(n),
+        dx(n),
+        hess(n, n),
+        ldlt(n),
+        s(m),
+        cx(m),
+        inv_s(m),
+        ctv(n),
+        cdx(m) {}
+  Eigen::MatrixXd Hs;
+  Eigen::VectorXd fs;
+  Eigen::VectorXd x;
+  Eigen::VectorXd xt;  // a trial point of the line search
+  Eigen::VectorXd hx;
+  Eigen::VectorXd grad;
+  Eigen::VectorXd dx;
+  Eigen::MatrixXd hess;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt;
+  Eigen::VectorXd s;  // slacks d - C x
+  Eigen::VectorXd cx;
+  Eigen::VectorXd inv_s;
+  Eigen::VectorXd ctv;  // C^T (1 / s)
+  Eigen::VectorXd cdx;
+};
+
 // Barrier objective t * (1/2 x^T H x + f^T x) - sum log(d - C x); +inf outside the feasible set.
-double barrierValue(const Eigen::MatrixXd& H, const Eigen::VectorXd& f, const Eigen::MatrixXd& C,
-                    const Eigen::VectorXd& d, const Eigen::VectorXd& x, double t) {
-  const Eigen::VectorXd s = d - C * x;
-  if (!(s.minCoeff() > 0.0)) {
+// The same arithmetic as the expression, evaluated into the workspace's s, cx and hx.
+double barrierValue(Workspace& w, const Eigen::MatrixXd& C, const Eigen::VectorXd& d,
+                    const Eigen::VectorXd& x, double t) {
+  w.cx.noalias() = C * x;
+  w.s = d - w.cx;
+  if (!(w.s.minCoeff() > 0.0)) {
     return std::numeric_limits<double>::infinity();
   }
-  return t * (0.5 * x.dot(H * x) + f.dot(x)) - s.array().log().sum();
+  w.hx.noalias() = w.Hs * x;
+  return t * (0.5 * x.dot(w.hx) + w.fs.dot(x)) - w.s.array().log().sum();
 }
 
 }  // namespace
@@ -35,61 +72,72 @@ Result<Eigen::VectorXd> solveBarrierQp(const Eigen::MatrixXd& H, const Eigen::Ve
   if (C.rows() > 0 && !((d - C * x0).minCoeff() > 0.0)) {
     return makeError(ErrorKind::Internal, "barrier QP: start point is not strictly feasible");
   }
+  Workspace w(n, C.rows());
   // Scale the objective to O(1) so that the barrier schedule does not depend on the data's units.
   const double scale = std::max(H.diagonal().cwiseAbs().maxCoeff(), 1e-300);
-  const Eigen::MatrixXd Hs = H / scale;
-  const Eigen::VectorXd fs = f / scale;
+  w.Hs = H / scale;
+  w.fs = f / scale;
   const auto m = static_cast<double>(C.rows());
-  Eigen::VectorXd x = x0;
+  Eigen::VectorXd& x = w.x;
+  x = x0;
   if (C.rows() == 0) {
-    Eigen::LDLT<Eigen::MatrixXd> ldlt(Hs);
-    if (ldlt.info() != Eigen::Success) {
+    w.ldlt.compute(w.Hs);
+    if (w.ldlt.info() != Eigen::Success) {
       return makeError(ErrorKind::Internal, "barrier QP: singular objective");
     }
-    return Eigen::VectorXd(ldlt.solve(-fs));
+    return Eigen::VectorXd(w.ldlt.solve(-w.fs));
   }
   double t = 1.0;
   for (int round = 0; round < options.max_rounds; ++round) {
     for (int step = 0; step < options.max_newton_steps; ++step) {
-      const Eigen::VectorXd s = d - C * x;
-      const Eigen::VectorXd inv_s = s.cwiseInverse();
-      const Eigen::VectorXd grad = t * (Hs * x + fs) + C.transpose() * inv_s;
-      const Eigen::MatrixXd hess = t * Hs + C.transpose() * inv_s.cwiseAbs2().asDiagonal() * C;
-      Eigen::LDLT<Eigen::MatrixXd> ldlt(hess);
-      const Eigen::VectorXd dx = -ldlt.solve(grad);
-      const double decrement = -grad.dot(dx);
-      if (ldlt.info() != Eigen::Success || !dx.allFinite() || !std::isfinite(decrement)) {
+      // grad = t (Hs x + fs) + C^T (1 / s), hess = t Hs + C^T diag(1 / s^2) C.
+      w.cx.noalias() = C * x;
+      w.s = d - w.cx;
+      w.inv_s = w.s.cwiseInverse();
+      w.hx.noalias() = w.Hs * x;
+      w.ctv = C.transpose() * w.inv_s;  // a temporary: see the header
+      w.grad = t * (w.hx + w.fs) + w.ctv;
+      w.hess.noalias() = C.transpose() * w.inv_s.cwiseAbs2().asDiagonal() * C;
+      w.hess = t * w.Hs + w.hess;
+      w.ldlt.compute(w.hess);
+      w.dx = w.ldlt.solve(w.grad);
+      w.dx = -w.dx;
+      const double decrement = -w.grad.dot(w.dx);
+      if (w.ldlt.info() != Eigen::Success || !w.dx.allFinite() || !std::isfinite(decrement)) {
         // Numerically exhausted (slacks near underflow at a large barrier weight): the current
         // iterate is strictly feasible and within ~m / t of optimal; return it.
-        return x;
+        return Eigen::VectorXd(x);
       }
       if (decrement < 1e-9) {
         break;
       }
       // Largest step that keeps every slack positive, then Armijo backtracking.
-      const Eigen::VectorXd cdx = C * dx;
+      w.cdx.noalias() = C * w.dx;
       double alpha = 1.0;
-      for (Eigen::Index i = 0; i < cdx.size(); ++i) {
-        if (cdx[i] > 0.0) {
-          alpha = std::min(alpha, 0.99 * s[i] / cdx[i]);
+      for (Eigen::Index i = 0; i < w.cdx.size(); ++i) {
+        if (w.cdx[i] > 0.0) {
+          alpha = std::min(alpha, 0.99 * w.s[i] / w.cdx[i]);
         }
       }
-      const double phi = barrierValue(Hs, fs, C, d, x, t);
-      while (alpha > 1e-16 &&
-             !(barrierValue(Hs, fs, C, d, x + alpha * dx, t) <= phi - 0.25 * alpha * decrement)) {
+      const double phi = barrierValue(w, C, d, x, t);
+      while (alpha > 1e-16) {
+        w.xt = x + alpha * w.dx;
+        if (barrierValue(w, C, d, w.xt, t) <= phi - 0.25 * alpha * decrement) {
+          break;
+        }
         alpha *= 0.5;
       }
       if (alpha <= 1e-16) {
         break;
       }
-      x += alpha * dx;
+      x += alpha * w.dx;
     }
     if (m / t < options.tolerance) {
       break;
     }
     t *= 10.0;
   }
-  return x;
+  return Eigen::VectorXd(x);
 }
 
 }  // namespace lumaslam::photometric::detail
