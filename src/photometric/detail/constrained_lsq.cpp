@@ -44,17 +44,22 @@ struct Workspace {
   Eigen::VectorXd cdx;
 };
 
-// Barrier objective t * (1/2 x^T H x + f^T x) - sum log(d - C x); +inf outside the feasible set.
-// The same arithmetic as the expression, evaluated into the workspace's s, cx and hx.
+// Barrier objective t * (1/2 x^T H x + f^T x) - sum log(d - C x) at x, given the workspace's
+// slacks w.s = d - C x and w.hx = Hs x of that x; +inf outside the feasible set.
+double barrierAt(const Workspace& w, const Eigen::VectorXd& x, double t) {
+  if (!(w.s.minCoeff() > 0.0)) {
+    return std::numeric_limits<double>::infinity();
+  }
+  return t * (0.5 * x.dot(w.hx) + w.fs.dot(x)) - w.s.array().log().sum();
+}
+
+// The same at any x: computes the slacks and Hs x into the workspace first.
 double barrierValue(Workspace& w, const Eigen::MatrixXd& C, const Eigen::VectorXd& d,
                     const Eigen::VectorXd& x, double t) {
   w.cx.noalias() = C * x;
   w.s = d - w.cx;
-  if (!(w.s.minCoeff() > 0.0)) {
-    return std::numeric_limits<double>::infinity();
-  }
   w.hx.noalias() = w.Hs * x;
-  return t * (0.5 * x.dot(w.hx) + w.fs.dot(x)) - w.s.array().log().sum();
+  return barrierAt(w, x, t);
 }
 
 }  // namespace
@@ -119,7 +124,8 @@ Result<Eigen::VectorXd> solveBarrierQp(const Eigen::MatrixXd& H, const Eigen::Ve
           alpha = std::min(alpha, 0.99 * w.s[i] / w.cdx[i]);
         }
       }
-      const double phi = barrierValue(w, C, d, x, t);
+      // At x: the slacks and Hs x of this step are still in the workspace.
+      const double phi = barrierAt(w, x, t);
       while (alpha > 1e-16) {
         w.xt = x + alpha * w.dx;
         if (barrierValue(w, C, d, w.xt, t) <= phi - 0.25 * alpha * decrement) {
