@@ -103,14 +103,10 @@ StageResult FrontEndStage::process(FrameSlot& slot) {
     ++tracking_errors_;
     return StageResult::Forward;  // the frame itself is fine; the calibration skips it
   }
-  // Full-frame pixels of a position on the halved frame (the pyramid's pixel-centre convention:
-  // half-frame pixel u covers full-frame pixels 2u and 2u + 1).
-  const float scale = halved_ ? 2.0F : 1.0F;
-  const float offset = halved_ ? 0.5F : 0.0F;
   const std::size_t n = std::min(tracks->size(), slot.tracks.size());
   for (std::size_t i = 0; i < n; ++i) {
     const features::Track& t = (*tracks)[i];
-    slot.tracks[i] = {t.track_id, scale * t.x + offset, scale * t.y + offset};
+    slot.tracks[i] = {t.track_id, toFullFrame(t.x), toFullFrame(t.y)};
   }
   slot.num_tracks = static_cast<std::uint32_t>(n);
   slot.tracks_valid = true;
@@ -135,14 +131,11 @@ void FrontEndStage::offer(const FrameSlot& slot, std::span<const features::Track
                                          : 0.0;
   std::memcpy(rec->raw.data(), slot.raw.data(), slot.raw.pixelCount());
   // In full-frame pixels, with the full frame's level of the same scale.
-  const float scale = halved_ ? 2.0F : 1.0F;
-  const float offset = halved_ ? 0.5F : 0.0F;
   const std::size_t n = std::min(tracks.size(), rec->tracks.capacity());
   rec->tracks.resize(n);  // within the reserved capacity
   for (std::size_t i = 0; i < n; ++i) {
     const features::Track& t = tracks[i];
-    rec->tracks[i] = {t.track_id, scale * t.x + offset, scale * t.y + offset,
-                      t.level + level_offset_};
+    rec->tracks[i] = {t.track_id, toFullFrame(t.x), toFullFrame(t.y), t.level + level_offset_};
   }
   calibration_->commitFrame();
 }

@@ -76,6 +76,9 @@ class FrontEndStage final : public Stage {
   bool tracker_enabled_ = false;
   // Hands a frame and its tracks to the calibration.
   void offer(const FrameSlot& slot, std::span<const features::Track> tracks);
+  // Full-frame pixel coordinate of a tracked one (the pyramid's pixel-centre convention when
+  // halved: half-frame pixel u covers full-frame pixels 2u and 2u + 1).
+  [[nodiscard]] float toFullFrame(float v) const { return halved_ ? 2.0F * v + 0.5F : v; }
 
   features::FeatureTracker tracker_;  // on the frame, or on half_
   bool halved_ = false;
