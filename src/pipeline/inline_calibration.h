@@ -75,7 +75,8 @@ struct CalibrationSnapshot {
   // the frames that ran an estimation, validated or re-opened (fits; baking, publishing and
   // saving), and in the other frames before and after validation. The thread is off the frame
   // path; the other frames are required to allocate nothing (CalibrateCli.RunStartsFromASaved
-  // Calibration...), the estimating ones are reported (~10-20k allocations each, the fits).
+  // Calibration...), the estimating ones are reported (~2-4k allocations each: the fits'
+  // matrices, baking, strings; docs/ARCHITECTURE.md).
   std::uint64_t frames_with_estimate = 0;
   std::uint64_t allocations_in_estimates = 0;
   std::uint64_t allocations_other_frames_estimating = 0;
