@@ -136,9 +136,10 @@ TEST_F(SlamCli, SynchronousMappingIsDeterministic) {
 // preset leaves out this suite (its filter excludes "Accuracy."); the dev and release runs keep it.
 class SlamCliAccuracy : public SlamCli {
  protected:
-  // Runs `seq` with the embedded preset and the true calibration (or `photometric`) into
-  // dir_ / name; returns eval's JSON and the run's stats.json, and checks that every frame was
-  // tracked or waited for the initialisation, none lost.
+  // Runs `seq` (640x480) with the embedded preset and the true calibration (or `photometric`)
+  // into dir_ / name; returns eval's JSON and the run's stats.json, and checks that the
+  // odometry ran at 320x240, that every frame was tracked or waited for the initialisation,
+  // none lost, and that the per-frame path allocated nothing (when counted).
   std::pair<json, json> embedded(const fs::path& seq, const std::string& name, std::uint64_t frames,
                                  const std::string& photometric = "file") {
     std::ofstream(dir_ / "embedded.yaml") << "slam:\n  preset: embedded\n";
@@ -146,6 +147,11 @@ class SlamCliAccuracy : public SlamCli {
     json e = slam(seq, photometric, out, (dir_ / "embedded.yaml").string());
     json s = readJson(out / "stats.json");
     EXPECT_EQ(s["slam"]["preset"], "embedded");
+    EXPECT_EQ(s["slam"]["resolution"], "320x240");
+    const json& alloc = s["heap_allocations_after_warmup"];
+    if (alloc["counting_available"].get<bool>()) {  // not in sanitizer builds
+      EXPECT_EQ(alloc["per_frame_path"], 0) << alloc.dump();
+    }
     EXPECT_EQ(s["lost"], 0);
     EXPECT_EQ(
         s["tracked"].get<std::uint64_t>() + s["slam"]["initializing_frames"].get<std::uint64_t>(),
@@ -218,11 +224,6 @@ TEST_F(SlamCliAccuracy, AutoexpOnlineCalibrationIsNearTheTrueOneAndBeatsRawFrame
 // frames: 320x240), with 800 points and 5 keyframes there.
 TEST_F(SlamCliAccuracy, EmbeddedPresetTracksAtHalfResolution) {
   const auto [e, s] = embedded(sim("const", 1, 150, 640), "embedded", 150);
-  EXPECT_EQ(s["slam"]["resolution"], "320x240");
-  const json& alloc = s["heap_allocations_after_warmup"];
-  if (alloc["counting_available"].get<bool>()) {  // not in sanitizer builds
-    EXPECT_EQ(alloc["per_frame_path"], 0) << alloc.dump();
-  }
   const double ate = e["ate"]["rmse_rel_path_pct"].get<double>();
   std::printf("embedded, const seed 1 640x480 150 frames: ATE %.3f %% of path\n", ate);
   // Measured 0.157 % (0.148 % without the second activation pass; the default preset at full
@@ -237,14 +238,9 @@ TEST_F(SlamCliAccuracy, EmbeddedPresetTracksAtHalfResolution) {
 TEST_F(SlamCliAccuracy, EmbeddedPresetTracksFeaturesAtHalfResolutionForTheCalibration) {
   const auto [e, s] = embedded(sim("const", 1, 150, 640), "embedded-online", 150, "online");
   EXPECT_EQ(s["features"]["resolution"], "320x240");
-  EXPECT_EQ(s["slam"]["resolution"], "320x240");
   EXPECT_GT(s["calibration"]["vignette_only_estimates"].get<std::uint64_t>(), 0U)
       << s["calibration"].dump();
   EXPECT_GT(s["photometric"]["tables_swapped"].get<std::uint64_t>(), 0U);
-  const json& alloc = s["heap_allocations_after_warmup"];
-  if (alloc["counting_available"].get<bool>()) {  // not in sanitizer builds
-    EXPECT_EQ(alloc["per_frame_path"], 0) << alloc.dump();
-  }
   const double ate = e["ate"]["rmse_rel_path_pct"].get<double>();
   std::printf("embedded online, const seed 1 640x480 150 frames: ATE %.3f %% of path\n", ate);
   // Measured 0.447 % (0.320 % with the features tracked on the full frame, 0.157 % with the true
