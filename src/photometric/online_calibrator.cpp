@@ -162,19 +162,26 @@ std::size_t OnlineCalibrator::filterInto(const HistoryEntry& a, const HistoryEnt
 
 bool OnlineCalibrator::addPairSet(const HistoryEntry& a, const HistoryEntry& b, double k,
                                   SampleStore& store) {
-  const std::size_t slot = store.sets.size() < store.capacity ? store.sets.size() : store.next;
+  const bool full = store.sets.size() >= store.capacity;
+  const std::size_t slot = full ? store.next : store.sets.size();
   const std::span<PixelPair> region(store.pixels.data() + slot * config_.pairs_per_set,
                                     config_.pairs_per_set);
-  const std::size_t n = filterInto(a, b, k, region);
+  // A full store's slot still holds a set: filter beside it, so that a pair rejected after
+  // writing some samples leaves that set intact.
+  const std::span<PixelPair> target = full ? std::span<PixelPair>(scratch_pairs_) : region;
+  const std::size_t n = filterInto(a, b, k, target);
   if (n == 0) {
     return false;
+  }
+  if (full) {
+    std::copy_n(scratch_pairs_.begin(), n, region.begin());
   }
   PairSet set;
   set.frame1 = a.frame.sequence;
   set.frame2 = b.frame.sequence;
   set.k = k;
   set.pairs = region.first(n);
-  if (slot == store.sets.size()) {
+  if (!full) {
     store.sets.push_back(set);
   } else {
     store.sets[slot] = set;
