@@ -49,6 +49,9 @@ photometric:
                           # x 16 B each, 12 MiB at 600 features)
   vignette_weighting: noise  # noise: each sample by its expected noise (g'(M)); uniform: all
                           # as relative errors
+  response_store: coverage  # when its 48 frame pairs are full, a new response pair replaces
+                          # the one whose grey levels the others cover best (coverage) or the
+                          # oldest (fifo)
   failure_median: 0.03    # median error over the recent pairs that re-opens a frozen calibration
   history_frames: 36      # frames kept by the calibrator (raw image + tracks; memory bound)
   vignette_gap: 30        # frames between the two frames of a vignette pair (< history_frames)

@@ -44,6 +44,7 @@ pipeline::InlineCalibrationConfig inlineCalibrationConfig(const AppConfig& cfg, 
   c.validation.allowed_misses = static_cast<std::size_t>(a.validation_misses);
   c.vignette_sets = static_cast<std::size_t>(a.vignette_pairs);
   c.vignette.weight_by_noise = a.vignette_weight_by_noise;
+  c.response_store_by_coverage = a.response_store_by_coverage;
   c.validation.window = std::max<std::size_t>(2 * c.validation.required_consecutive, 30);
   c.validation.failure_median = a.failure_median;
   ic.synchronous = synchronous;

@@ -300,6 +300,8 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.integer("vignette_pairs", 1, 4096, &c.vignette_pairs);
     s.choice<bool>("vignette_weighting", {{"noise", true}, {"uniform", false}},
                    &c.vignette_weight_by_noise);
+    s.choice<bool>("response_store", {{"coverage", true}, {"fifo", false}},
+                   &c.response_store_by_coverage);
     s.real("failure_median", 1e-4, 1.0, &c.failure_median);
     s.integer("history_frames", 4, 512, &c.history_frames);
     s.integer("vignette_gap", 1, 510, &c.vignette_gap);

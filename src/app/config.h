@@ -59,17 +59,18 @@ struct AppConfig {
     std::string response_model =
         "auto";  // auto (emor when invemor.txt is found) | emor | quadratic
     int emor_coefficients = 5;
-    bool vignette_before_response = true;  // no exposure change yet: fit the vignette alone
-    double validation_threshold = 0.01;    // |k^/k - 1| of a good pair
-    int validation_pairs = 30;             // good pairs in a row that freeze the calibration
-    int validation_misses = 2;             // of those, how many may be over the threshold
-    int vignette_pairs = 144;              // frame pairs kept for the vignette fit (memory)
-    bool vignette_weight_by_noise = true;  // vignette_weighting: noise | uniform
-    double failure_median = 0.03;          // median error over the window that re-opens it
-    int history_frames = 36;               // frames kept (raw image + tracks each)
-    int vignette_gap = 30;                 // frames between the two frames of a vignette pair
-    int estimate_every = 10;               // frames between re-estimations
-    int max_features = 600;                // ORB features tracked per frame
+    bool vignette_before_response = true;    // no exposure change yet: fit the vignette alone
+    double validation_threshold = 0.01;      // |k^/k - 1| of a good pair
+    int validation_pairs = 30;               // good pairs in a row that freeze the calibration
+    int validation_misses = 2;               // of those, how many may be over the threshold
+    int vignette_pairs = 144;                // frame pairs kept for the vignette fit (memory)
+    bool vignette_weight_by_noise = true;    // vignette_weighting: noise | uniform
+    bool response_store_by_coverage = true;  // response_store: coverage | fifo
+    double failure_median = 0.03;            // median error over the window that re-opens it
+    int history_frames = 36;                 // frames kept (raw image + tracks each)
+    int vignette_gap = 30;                   // frames between the two frames of a vignette pair
+    int estimate_every = 10;                 // frames between re-estimations
+    int max_features = 600;                  // ORB features tracked per frame
     bool persist = true;  // save the validated calibration under <out>/photometric, reuse it
   } calibration;
   // ORB feature tracking on the tracking thread (src/slam/features).

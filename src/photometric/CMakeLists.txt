@@ -7,6 +7,7 @@ lumaslam_add_library(lumaslam_photometric
     online_calibrator.cpp
     correspondences.cpp
     detail/constrained_lsq.cpp
+    detail/level_coverage.cpp
     exposure_estimation.cpp
     hdr_consistency.cpp
     response_estimation.cpp

@@ -88,6 +88,8 @@ Result<void> OnlineCalibrator::configure(const CalibratorConfig& config,
     store->capacity = store == &response_store_ ? config_.response_sets : config_.vignette_sets;
     store->pixels.resize(store->capacity * config_.pairs_per_set);
     store->sets.reserve(store->capacity);
+    store->by_coverage = store == &response_store_ && config_.response_store_by_coverage;
+    store->bins.assign(store->by_coverage ? store->capacity : 0, detail::LevelBins{});
     store->clear();
   }
   setExposureLogCapacity(exposure_capacity_ > 0 ? exposure_capacity_ : 1U << 16U);
@@ -163,7 +165,11 @@ std::size_t OnlineCalibrator::filterInto(const HistoryEntry& a, const HistoryEnt
 bool OnlineCalibrator::addPairSet(const HistoryEntry& a, const HistoryEntry& b, double k,
                                   SampleStore& store) {
   const bool full = store.sets.size() >= store.capacity;
-  const std::size_t slot = full ? store.next : store.sets.size();
+  std::size_t slot = store.sets.size();
+  if (full) {
+    slot = store.by_coverage ? detail::leastCoveringSet(store.bins, store.total, store.next)
+                             : store.next;
+  }
   const std::span<PixelPair> region(store.pixels.data() + slot * config_.pairs_per_set,
                                     config_.pairs_per_set);
   // A full store's slot still holds a set: filter beside it, so that a pair rejected after
@@ -181,11 +187,20 @@ bool OnlineCalibrator::addPairSet(const HistoryEntry& a, const HistoryEntry& b, 
   set.frame2 = b.frame.sequence;
   set.k = k;
   set.pairs = region.first(n);
+  if (store.by_coverage) {
+    const detail::LevelBins bins = detail::levelBins(set.pairs);
+    for (std::size_t i = 0; i < detail::kCoverageBins; ++i) {
+      store.total[i] = store.total[i] - (full ? store.bins[slot][i] : 0U) + bins[i];
+    }
+    store.bins[slot] = bins;
+  }
   if (!full) {
     store.sets.push_back(set);
   } else {
     store.sets[slot] = set;
-    store.next = (store.next + 1) % store.capacity;
+    if (slot == store.next) {
+      store.next = (store.next + 1) % store.capacity;
+    }
   }
   return true;
 }

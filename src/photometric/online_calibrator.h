@@ -38,6 +38,7 @@
 #include "core/error.h"
 #include "core/image.h"
 #include "photometric/correspondences.h"
+#include "photometric/detail/level_coverage.h"
 #include "photometric/response.h"
 #include "photometric/response_estimation.h"
 #include "photometric/samples.h"
@@ -83,7 +84,11 @@ struct CalibratorConfig {
   // Features found on coarser pyramid levels are located to a few level-0 pixels only; their
   // patches would compare different scene points. Only levels <= this are sampled.
   int max_feature_level = 7;
-  std::size_t response_sets = 48;  // frame pairs kept for the response fit (oldest replaced)
+  std::size_t response_sets = 48;  // frame pairs kept for the response fit
+  // Once full, a new response pair replaces the stored one whose levels the others cover best
+  // (detail/level_coverage.h) rather than the oldest: what a scene showed of the bright end of
+  // the curve is kept (docs/CALIBRATION.md, "Which pairs the response store keeps").
+  bool response_store_by_coverage = true;
   // ... for the vignette fit: its samples are dark and its radial motion small, so it is noise-
   // bound; three times the response's (docs/CALIBRATION.md: 0.3-1.5 % instead of 0.3-2.3 %)
   std::size_t vignette_sets = 144;
@@ -218,11 +223,17 @@ class OnlineCalibrator {
   struct SampleStore {
     std::vector<PixelPair> pixels;  // sets x pairs_per_set
     std::vector<PairSet> sets;      // .pairs point into pixels; size = stored sets
-    std::size_t next = 0;           // ring position of the next set to replace
+    std::size_t next = 0;           // full: the oldest set (FIFO replaces it; coverage: ties)
     std::size_t capacity = 0;
+    // Full: replace the set that costs the least level coverage (detail/level_coverage.h)
+    // instead of the oldest. bins[i] are sets[i]'s level counts, total their sum.
+    bool by_coverage = false;
+    std::vector<detail::LevelBins> bins;  // capacity entries
+    detail::LevelBins total{};
     void clear() {
       sets.clear();
       next = 0;
+      total = {};
     }
   };
 

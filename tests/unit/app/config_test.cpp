@@ -144,6 +144,14 @@ TEST(Config, ValidationMissesMustLeaveGoodPairsAndWeightingIsAChoice) {
               HasSubstr("'noise', 'uniform'"));
 }
 
+TEST(Config, ResponseStoreIsAChoice) {
+  auto cfg = parseConfig("photometric:\n  response_store: fifo\n", "user.yaml", defaults());
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_FALSE(cfg->calibration.response_store_by_coverage);
+  EXPECT_TRUE(defaults().calibration.response_store_by_coverage);
+  EXPECT_THAT(errorOf("photometric:\n  response_store: newest\n"), HasSubstr("'coverage', 'fifo'"));
+}
+
 TEST(Config, MalformedYamlNamesLine) {
   const std::string e = errorOf("pipeline:\n  pool_slots: [1, 2\n");
   EXPECT_THAT(e, HasSubstr("not valid YAML"));

@@ -2,7 +2,7 @@
 # known truth, and on the real HDR stacks / ShutTUM curves of ../shared/data (those tests skip,
 # never pass, when the data is missing).
 foreach(t response_estimation vignette_estimation exposure_validation correspondences
-          correction)
+          correction level_coverage)
   lumaslam_add_test(photometric_${t}_test SOURCES ${t}_test.cpp
                     DEPS lumaslam_photometric lumaslam_sim LABELS unit)
 endforeach()

@@ -3,6 +3,7 @@
 // on), errors against the simulator's response and vignette. The bounds are a little above what
 // the estimator measured when this test was written (docs/CALIBRATION.md), so a regression of the
 // correspondences (sub-pixel refinement) or of the response model (forward EMoR) fails it.
+#include <algorithm>
 #include <cstdio>
 #include <functional>
 #include <optional>
@@ -11,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "eval/photometric_metrics.h"
+#include "photometric/detail/level_coverage.h"
 #include "photometric/online_calibrator.h"
 #include "sim/simulator.h"
 #include "slam/features/feature_tracker.h"
@@ -26,9 +28,13 @@ struct E2eResult {
 };
 
 using Check = std::function<void(const OnlineCalibrator&, const sim::Simulator&)>;
+using Tweak = std::function<void(CalibratorConfig&)>;
+using PerFrame = std::function<void(const OnlineCalibrator&)>;
+using SimTweak = std::function<void(sim::SimConfig&)>;
 
 E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "autoexp",
-                      const Check& check = {}) {
+                      const Check& check = {}, const Tweak& tweak = {},
+                      const PerFrame& per_frame = {}, const SimTweak& sim_tweak = {}) {
   E2eResult out;
   auto cfg = sim::presetConfig(preset, seed);
   EXPECT_TRUE(cfg);
@@ -36,6 +42,9 @@ E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "auto
   cfg->width = 320;
   cfg->height = 240;
   cfg->data_dir = LUMASLAM_SHARED_DATA_DIR;
+  if (sim_tweak) {
+    sim_tweak(*cfg);
+  }
   sim::finalizeConfig(*cfg);
   auto simr = sim::Simulator::create(*cfg);
   EXPECT_TRUE(simr) << simr.error().message;
@@ -46,6 +55,9 @@ E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "auto
   cc.height = cfg->height;
   cc.max_tracks = 600;
   cc.forward_emor_path = std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt";
+  if (tweak) {
+    tweak(cc);
+  }
   OnlineCalibrator cal;
   EXPECT_TRUE(cal.configure(cc, basis ? std::optional<InvEmorModel>(*basis) : std::nullopt));
   features::TrackerConfig tc;
@@ -71,6 +83,9 @@ E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "auto
       }
     }
     cal.process(f);
+    if (per_frame) {
+      per_frame(cal);
+    }
   }
   auto re = eval::responseErrors(cal.model().response.pcalib(), s.response().pcalib());
   const ImageF32 ve = vignetteImage(cal.model().vignette, cfg->width, cfg->height);
@@ -97,6 +112,57 @@ TEST(OnlineCalibrationAccuracy, AutoExposureSequenceAgainstTruth) {
   // 4.0 %, 2.4 %; before flat sampling: 5.5 %, 4.75 %; before the LK refinement ~20 %).
   EXPECT_LE(r.response_pct, 5.5);
   EXPECT_LE(r.vignette_pct, 2.0);
+}
+
+// How many samples of the bright levels the response store holds at the end of a sequence whose
+// exposure is long early and short late, against the most it held: the coverage store (the
+// default) keeps pairs of levels its other pairs do not reach, the first-in-first-out store
+// forgets them once 48 newer, darker pairs have come (docs/CALIBRATION.md, "Which pairs the
+// response store keeps"). Nothing validates in the 240 frames, so the store keeps turning over.
+struct BrightSamples {
+  std::size_t most = 0;  // the most the store held at once
+  std::size_t last = 0;  // what it holds at the end
+};
+
+// Stored response samples (both values of each pair) at levels >= 144.
+std::size_t brightSamples(const OnlineCalibrator& cal) {
+  std::size_t n = 0;
+  for (const PairSet& set : cal.responseSets()) {
+    const detail::LevelBins bins = detail::levelBins(set.pairs);
+    for (std::size_t b = 9; b < detail::kCoverageBins; ++b) {
+      n += bins[b];
+    }
+  }
+  return n;
+}
+
+BrightSamples runBright(bool by_coverage) {
+  BrightSamples t;
+  runSequence(
+      1, 240, "autoexp", {},
+      [&](CalibratorConfig& c) { c.response_store_by_coverage = by_coverage; },
+      [&](const OnlineCalibrator& cal) {
+        t.last = brightSamples(cal);
+        t.most = std::max(t.most, t.last);
+      },
+      [](sim::SimConfig& c) {
+        // Bright early, dark at the end: the exposure swings up 2x by frame 60 and down to
+        // 1/2x at frame 180 (a sine of period 8 s at 30 fps), fast enough for response pairs.
+        c.exposure.mode = sim::ExposureConfig::Mode::Schedule;
+        c.exposure.schedule_octaves = 2.0;
+        c.exposure.schedule_period_s = 8.0;
+      });
+  std::printf("%s store: samples at levels >= 144: at most %zu, at the end %zu\n",
+              by_coverage ? "coverage" : "fifo", t.most, t.last);
+  return t;
+}
+
+TEST(OnlineCalibrationAccuracy, ResponseStoreKeepsTheBrightestLevelsItSaw) {
+  const BrightSamples cov = runBright(true);
+  const BrightSamples fifo = runBright(false);
+  EXPECT_GT(cov.most, 100U);
+  EXPECT_GE(cov.last, cov.most / 2);
+  EXPECT_LT(fifo.last, fifo.most / 2);  // what the coverage store is for (and that this can fail)
 }
 
 // At a fixed exposure no response pair exists (k = 1 everywhere), so the response is not

@@ -50,6 +50,15 @@ int main(int argc, char** argv) {
   if (!blur) {
     cfg->render.line_time_s = 0.0;
   }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_SCHEDULE_OCTAVES")) {
+    cfg->exposure.mode = sim::ExposureConfig::Mode::Schedule;
+    cfg->exposure.schedule_octaves = std::atof(n);
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_MAX_MS")) {
+    cfg->exposure.max_ms = std::atof(n);
+  }
   sim::finalizeConfig(*cfg);
   auto simr = sim::Simulator::create(*cfg);
   if (!simr) {
@@ -132,6 +141,10 @@ int main(int argc, char** argv) {
   // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* n = std::getenv("PROBE_RGAP")) {
     cc.response_max_gap = std::atoi(n);
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_STORE")) {
+    cc.response_store_by_coverage = std::string(n) == "coverage";
   }
   // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* n = std::getenv("PROBE_RSETS")) {
