@@ -27,6 +27,7 @@ struct Workspace {
         cx(m),
         inv_s(m),
         ctv(n),
+        ctd(n, m),
         cdx(m) {}
   Eigen::MatrixXd Hs;
   Eigen::VectorXd fs;
@@ -41,6 +42,7 @@ struct Workspace {
   Eigen::VectorXd cx;
   Eigen::VectorXd inv_s;
   Eigen::VectorXd ctv;  // C^T (1 / s)
+  Eigen::MatrixXd ctd;  // C^T diag(1 / s^2), the Hessian's left factor
   Eigen::VectorXd cdx;
 };
 
@@ -102,7 +104,8 @@ Result<Eigen::VectorXd> solveBarrierQp(const Eigen::MatrixXd& H, const Eigen::Ve
       w.hx.noalias() = w.Hs * x;
       w.ctv = C.transpose() * w.inv_s;  // a temporary: see the header
       w.grad = t * (w.hx + w.fs) + w.ctv;
-      w.hess.noalias() = C.transpose() * w.inv_s.cwiseAbs2().asDiagonal() * C;
+      w.ctd.noalias() = C.transpose() * w.inv_s.cwiseAbs2().asDiagonal();
+      w.hess.noalias() = w.ctd * C;
       w.hess = t * w.Hs + w.hess;
       w.ldlt.compute(w.hess);
       w.dx = w.ldlt.solve(w.grad);

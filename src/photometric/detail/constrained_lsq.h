@@ -9,9 +9,10 @@
 // (monotonicity on a grid); the barrier method is ~100 lines, needs only Eigen, never leaves the
 // feasible set (so every iterate is a valid, monotone curve) and costs microseconds here.
 //
-// Memory: one solve allocates its working vectors once (~15 allocations), and one temporary per
+// Memory: one solve allocates its working vectors once (~20 allocations), and one temporary per
 // Newton step (C^T (1 / s): evaluated in place, clang-tidy's analyzer reports a false positive
-// inside Eigen's transposed matrix-vector product).
+// inside Eigen's transposed matrix-vector product). BarrierQp.AllocatesItsWorkspaceOnce... counts
+// them.
 //
 // Thread-safety: pure function.
 

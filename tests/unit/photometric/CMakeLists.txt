@@ -17,3 +17,6 @@ target_compile_definitions(photometric_ospc_probe PRIVATE
 lumaslam_add_test(photometric_online_calibration_e2e_test SOURCES online_calibration_e2e_test.cpp
                   DEPS lumaslam_photometric lumaslam_sim lumaslam_features lumaslam_eval
                   LABELS unit)
+# The barrier QP of the constrained fits (its own binary: it links the allocation counter).
+lumaslam_add_test(photometric_barrier_qp_test SOURCES barrier_qp_test.cpp
+                  DEPS lumaslam_photometric lumaslam_pipeline lumaslam_alloc_counter LABELS unit)
