@@ -23,6 +23,8 @@ struct SimArgs {
   std::string response = "auto";
   std::string data_dir;
   double fixed_exposure_ms = 0.0;
+  double schedule_octaves = 0.0;  // 0: the preset's
+  double max_exposure_ms = 0.0;   // 0: the preset's
   bool no_noise = false;
   bool blur = false;
   bool no_blur = false;
@@ -56,6 +58,12 @@ int runSim(const SimArgs& a) {
   if (a.fixed_exposure_ms > 0.0) {
     c.exposure.mode = sim::ExposureConfig::Mode::Fixed;
     c.exposure.fixed_ms = a.fixed_exposure_ms;
+  }
+  if (a.schedule_octaves > 0.0) {
+    c.exposure.schedule_octaves = a.schedule_octaves;
+  }
+  if (a.max_exposure_ms > 0.0) {
+    c.exposure.max_ms = a.max_exposure_ms;
   }
   if (a.no_noise) {
     c.sensor.noise = false;
@@ -122,6 +130,13 @@ Subcommand addSimCommand(CLI::App& app) {
                   "override the preset's exposure: fixed, auto, schedule")
       ->check(CLI::IsMember({"fixed", "auto", "schedule"}));
   cmd->add_option("--fixed-exposure-ms", a->fixed_exposure_ms, "fixed exposure time (ms)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--schedule-octaves", a->schedule_octaves,
+                  "schedule: the sweep's range, log2 of max / min exposure around frame 0's "
+                  "(default: the preset's, 3)")
+      ->check(CLI::Range(0.01, 12.0));
+  cmd->add_option("--max-exposure-ms", a->max_exposure_ms,
+                  "longest exposure the camera may take (ms; default: the preset's)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--response", a->response,
                   "camera response: auto (EMoR draw if the data folder has emor/, else builtin), "

@@ -1,11 +1,15 @@
 // `lumaslam sim` end to end: a sequence the rest of the system reads, exit codes, messages,
 // and an interrupted run that leaves nothing half-written.
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include <gmock/gmock.h>
 
@@ -102,6 +106,41 @@ TEST_F(SimCli, BadPresetAndOccupiedFolderAreUsageErrors) {
                                      (dir_ / "none.txt").string(), "--out", (dir_ / "y").string()});
   EXPECT_EQ(missing_response.exit_code, 3);
   EXPECT_THAT(missing_response.err, HasSubstr("none.txt"));
+}
+
+// The exposure sweep of docs/CALIBRATION.md ("What an exposure sweep gives"): `schedule` spans
+// --schedule-octaves around frame 0's exposure over its 4 s period, and --max-exposure-ms clamps
+// it, as times.txt records.
+TEST_F(SimCli, ExposureScheduleSpansItsOctavesUpToTheLongestExposure) {
+  const auto exposures = [&](const std::string& name, const std::string& max_ms) {
+    const fs::path seq = dir_ / name;
+    const auto o = run({"sim", "--preset", "autoexp", "--frames", "130", "--width", "64",
+                        "--height", "48", "--exposure", "schedule", "--schedule-octaves", "2",
+                        "--max-exposure-ms", max_ms, "--out", seq.string(), "-q"});
+    EXPECT_EQ(o.exit_code, 0) << o.err;
+    std::vector<double> e;
+    std::ifstream in(seq / "times.txt");
+    std::string id;
+    double t = 0.0;
+    double ms = 0.0;
+    while (in >> id >> t >> ms) {
+      e.push_back(ms);
+    }
+    EXPECT_EQ(e.size(), 130U);
+    return e;
+  };
+  const std::vector<double> free = exposures("free", "1000");
+  ASSERT_FALSE(free.empty());
+  const auto [lo, hi] = std::minmax_element(free.begin(), free.end());
+  EXPECT_NEAR(std::log2(*hi / *lo), 2.0, 0.02);
+  const double cap = 0.5 * (free.front() + *hi);  // between frame 0's exposure and the peak
+  const std::vector<double> clamped = exposures("clamped", std::to_string(cap));
+  ASSERT_FALSE(clamped.empty());
+  EXPECT_NEAR(*std::max_element(clamped.begin(), clamped.end()), cap, 1e-3);
+  EXPECT_NEAR(*std::min_element(clamped.begin(), clamped.end()), *lo, 1e-3 * *lo);
+  const auto bad = run({"sim", "--schedule-octaves", "0", "--out", (dir_ / "z").string()});
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_THAT(bad.err, HasSubstr("--schedule-octaves"));
 }
 
 TEST_F(SimCli, SigintLeavesNoPartialSequence) {
