@@ -47,6 +47,10 @@ photometric:
   validation_misses: 2    # of those, how many may be over the threshold (0: strictly in a row)
   vignette_pairs: 144     # frame pairs kept for the vignette fit (memory: max_features x 9 samples
                           # x 16 B each, 12 MiB at 600 features)
+  vignette_max_ratio: auto  # a vignette pair's two exposures differ by at most this factor
+                          # (0: any). auto: 1.42 under lumaslam's exposure control, whose sweep
+                          # makes pairs of very different exposure (worse vignette samples),
+                          # else any (docs/CALIBRATION.md, "lumaslam's exposure control")
   vignette_weighting: noise  # noise: each sample by its expected noise (g'(M)); uniform: all
                           # as relative errors
   response_store: coverage  # when its 48 frame pairs are full, a new response pair replaces
@@ -133,6 +137,23 @@ libcamera:
   reacquire_backoff_ms: 100  # a camera that disconnects is re-acquired by id when libcamera
   reacquire_backoff_max_ms: 5000  # sees it again; attempts back off, doubling
   max_reacquire_attempts: 0  # per disconnect; 0: keep trying
+
+# Who sets a live camera's exposure (docs/CALIBRATION.md, "lumaslam's exposure control").
+# camera: the camera (exposure: auto / manual / leave above). lumaslam: an auto-exposure of
+# lumaslam's own, asked of the camera frame by frame, with a sweep on top while the inline
+# calibration is not validated, so that the response is seen over the whole range of grey levels.
+# Needs a source that takes a per-frame exposure: v4l2 with controls: request and exposure: manual
+# (or leave), libcamera with exposure: manual, or a GPIO trigger in pulse-width mode
+# (trigger.mode: trigger, exposure_from_pulse: true, no pulse_plan_us); `run` says so otherwise.
+exposure_control:
+  mode: camera            # camera | lumaslam
+  target_mean: 105        # grey level the auto-exposure holds (sampled mean of the raw frame)
+  smoothing: 0.35         # fraction of the way to the ideal exposure per frame (in log)
+  min_us: 50
+  max_us: 0               # 0: the frame period (1 / fps), the longest exposure the rate allows
+  sweep_octaves: 3        # full span of the calibration sweep, log2(longest / shortest); 0: none
+  sweep_period_s: 8
+  sweep_steps: 8          # the sweep's sine held in this many steps per period; 0: smooth
 
 # A GPIO line beside the camera (libgpiod; docs/CAMERAS.md "Trigger wiring"). trigger: drive an
 # output with one pulse per frame (a camera in external-trigger mode exposes on it); strobe: watch

@@ -327,4 +327,21 @@ TriggerStats TriggeredSource::stats() const {
   return s;
 }
 
+bool TriggeredSource::controlsExposure() const {
+  return pulseWidthIsExposure() || inner_.controlsExposure();
+}
+
+int TriggeredSource::exposureLatencyFrames() const {
+  // The pulse being generated when the request comes has its width already.
+  return pulseWidthIsExposure() ? 2 : inner_.exposureLatencyFrames();
+}
+
+void TriggeredSource::requestExposure(double exposure_us) {
+  if (pulseWidthIsExposure()) {
+    setPulseWidthNs(static_cast<std::int64_t>(std::llround(exposure_us * 1000.0)));
+  } else {
+    inner_.requestExposure(exposure_us);
+  }
+}
+
 }  // namespace lumaslam::drivers::gpio

@@ -97,6 +97,12 @@ class TriggeredSource final : public pipeline::FrameSource {
   Result<void> start() override;
   Result<pipeline::SourceStatus> next(pipeline::FrameSlot& slot) override;
   void stop() override;
+  // lumaslam's exposure control: in trigger mode without a plan the pulse width is the
+  // exposure (a camera in pulse-width trigger mode), so a request sets the width of the pulses
+  // from the next one on; otherwise whatever the wrapped camera can do.
+  [[nodiscard]] bool controlsExposure() const override;
+  [[nodiscard]] int exposureLatencyFrames() const override;
+  void requestExposure(double exposure_us) override;
 
   // Trigger mode without a plan: width of the pulses from the next one on (clamped to 90 % of
   // the period).
@@ -107,6 +113,12 @@ class TriggeredSource final : public pipeline::FrameSource {
 
  private:
   TriggeredSource(pipeline::FrameSource& inner, const TriggerConfig& config, GpioLine line);
+  // Trigger mode, no plan, and exposure_from_pulse: the config says the camera exposes for the
+  // pulse's width.
+  [[nodiscard]] bool pulseWidthIsExposure() const {
+    return config_.mode == TriggerMode::Trigger && config_.pulse_plan_ns.empty() &&
+           config_.exposure_from_pulse;
+  }
   void triggerLoop();
   void strobeLoop();
   void drain();

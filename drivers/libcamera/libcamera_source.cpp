@@ -124,6 +124,8 @@ struct LibcameraSource::Impl {
   std::atomic<bool> accepting{false};  // the handler converts and requeues only while set
   std::atomic<int> in_handler{0};
   std::atomic<bool> disconnected{false};
+  // lumaslam's exposure control: the ExposureTime (µs) the requeued requests carry; 0 = none.
+  std::atomic<std::int32_t> next_exposure_us{0};
 
   // The source thread's.
   Recovery recovery{RecoveryConfig{}};
@@ -175,6 +177,9 @@ struct LibcameraSource::Impl {
         const std::uint64_t a0 = alloc::threadCount();
         stage(static_cast<std::uint32_t>(r->cookie()), *r);
         r->reuse(lc::Request::ReuseBuffers);
+        if (const std::int32_t us = next_exposure_us.load(std::memory_order_relaxed); us > 0) {
+          r->controls().set(lc::controls::ExposureTime, us);
+        }
         if (camera->queueRequest(r) < 0) {
           requeue_errors.fetch_add(1, std::memory_order_relaxed);
         }
@@ -623,6 +628,22 @@ Result<pipeline::SourceStatus> LibcameraSource::next(pipeline::FrameSlot& slot) 
   }
   d.free_slots->tryPush(s);
   return result;
+}
+
+bool LibcameraSource::controlsExposure() const {
+  return negotiated_.exposure_control && impl_->config.exposure == "manual";
+}
+
+int LibcameraSource::exposureLatencyFrames() const {
+  // The handler requeues each completed request at once: a request made after frame n rides
+  // with the next completion's request, filled after the buffers already queued (the pipeline
+  // handler may add its own control delay; not measured: vimc has no ExposureTime).
+  return std::max(impl_->config.buffers, 1) + 1;
+}
+
+void LibcameraSource::requestExposure(double exposure_us) {
+  impl_->next_exposure_us.store(static_cast<std::int32_t>(std::lround(exposure_us)),
+                                std::memory_order_relaxed);
 }
 
 DeviceState LibcameraSource::state() const {

@@ -109,6 +109,11 @@ class LibcameraSource final : public pipeline::FrameSource {
   Result<void> start() override;
   Result<pipeline::SourceStatus> next(pipeline::FrameSlot& slot) override;
   void stop() override;
+  // lumaslam's exposure control: with exposure "manual" on a camera with ExposureTime, every
+  // request requeued after a request carries it (libcamera's thread reads it, an atomic).
+  [[nodiscard]] bool controlsExposure() const override;
+  [[nodiscard]] int exposureLatencyFrames() const override;
+  void requestExposure(double exposure_us) override;
 
   [[nodiscard]] const LibcameraNegotiated& negotiated() const { return negotiated_; }
   [[nodiscard]] LibcameraStats stats() const;

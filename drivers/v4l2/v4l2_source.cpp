@@ -489,6 +489,11 @@ Result<void> V4l2Source::openRequests(std::uint32_t queue_caps) {
   return ok();
 }
 
+bool V4l2Source::controlsExposure() const {
+  return num_requests_ > 0 && exposure_cid_ != 0 && exposure_scale_us_ > 0.0 &&
+         config_.exposure_mode != "auto";
+}
+
 void V4l2Source::setNextControls(double exposure_us, double gain) {
   next_exposure_us_ = exposure_us;
   next_gain_ = gain;

@@ -131,6 +131,13 @@ class V4l2Source final : public pipeline::FrameSource {
   Result<void> start() override;
   Result<pipeline::SourceStatus> next(pipeline::FrameSlot& slot) override;
   void stop() override;
+  // lumaslam's exposure control: in request mode with an exposure control of known unit, not
+  // under the camera's own auto-exposure; a request goes into the buffers queued from then on.
+  // next() requeues a frame's buffer before it returns the frame, so a request made after frame
+  // n rides with the buffer requeued at frame n + 1, which the driver fills `buffers` later.
+  [[nodiscard]] bool controlsExposure() const override;
+  [[nodiscard]] int exposureLatencyFrames() const override { return config_.buffers + 1; }
+  void requestExposure(double exposure_us) override { setNextControls(exposure_us, -1.0); }
 
   [[nodiscard]] const V4l2Negotiated& negotiated() const { return negotiated_; }
   [[nodiscard]] V4l2Stats stats() const;

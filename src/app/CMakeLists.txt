@@ -4,7 +4,7 @@ file(READ ${PROJECT_SOURCE_DIR}/config/default.yaml LUMASLAM_DEFAULT_CONFIG_YAML
 configure_file(default_config.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/app/default_config.h @ONLY)
 
 lumaslam_add_library(lumaslam_app
-  SOURCES config.cpp source_spec.cpp run_input.cpp run_command.cpp probe_command.cpp sim_command.cpp eval_command.cpp
+  SOURCES config.cpp source_spec.cpp sim_source.cpp run_input.cpp run_command.cpp probe_command.cpp sim_command.cpp eval_command.cpp
           service_notifier.cpp calibration_files.cpp calibrate_command.cpp
   DEPS lumaslam_core lumaslam_io lumaslam_eval lumaslam_sim lumaslam_pipeline
        lumaslam_pipeline_player lumaslam_v4l2 lumaslam_libcamera lumaslam_gpio yaml-cpp fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json

@@ -93,6 +93,25 @@ class Section {
     }
     *out = x;
   }
+  // `auto` (stored as -1), 0 (off) or a number in [lo, hi].
+  void autoZeroOrReal(const std::string& key, double lo, double hi, double* out) {
+    const YAML::Node v = get(key);
+    if (!v) {
+      return;
+    }
+    if (v.IsScalar() && v.Scalar() == "auto") {
+      *out = -1.0;
+      return;
+    }
+    double x = 0;
+    if (!v.IsScalar() || !YAML::convert<double>::decode(v, x) ||
+        !(x == 0.0 || (x >= lo && x <= hi))) {
+      fail(v, fmt::format("key '{}': expected auto, 0 (off) or a number in [{}, {}], got '{}'",
+                          qualified(key), lo, hi, text(v)));
+      return;
+    }
+    *out = x;
+  }
   void boolean(const std::string& key, bool* out) {
     const YAML::Node v = get(key);
     if (!v) {
@@ -298,6 +317,7 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.integer("validation_pairs", 1, 10000, &c.validation_pairs);
     s.integer("validation_misses", 0, 10000, &c.validation_misses);
     s.integer("vignette_pairs", 1, 4096, &c.vignette_pairs);
+    s.autoZeroOrReal("vignette_max_ratio", 1.0, 1000.0, &c.vignette_max_ratio);
     s.choice<bool>("vignette_weighting", {{"noise", true}, {"uniform", false}},
                    &c.vignette_weight_by_noise);
     s.choice<bool>("response_store", {{"coverage", true}, {"fifo", false}},
@@ -387,6 +407,19 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.integer("reacquire_backoff_ms", 1, 600000, &l.reacquire_backoff_ms);
     s.integer("reacquire_backoff_max_ms", 1, 3600000, &l.reacquire_backoff_max_ms);
     s.integer("max_reacquire_attempts", 0, 1000000, &l.max_reacquire_attempts);
+    s.rejectUnknown();
+  }
+  {
+    Section s = top.child("exposure_control");
+    AppConfig::ExposureControl& e = cfg.exposure_control;
+    s.choice<bool>("mode", {{"camera", false}, {"lumaslam", true}}, &e.lumaslam);
+    s.real("target_mean", 5.0, 250.0, &e.target_mean);
+    s.real("smoothing", 0.01, 1.0, &e.smoothing);
+    s.real("min_us", 1.0, 1e7, &e.min_us);
+    s.real("max_us", 0.0, 1e7, &e.max_us);
+    s.real("sweep_octaves", 0.0, 8.0, &e.sweep_octaves);
+    s.real("sweep_period_s", 0.5, 600.0, &e.sweep_period_s);
+    s.integer("sweep_steps", 0, 1000, &e.sweep_steps);
     s.rejectUnknown();
   }
   {

@@ -59,11 +59,14 @@ struct AppConfig {
     std::string response_model =
         "auto";  // auto (emor when invemor.txt is found) | emor | quadratic
     int emor_coefficients = 5;
-    bool vignette_before_response = true;    // no exposure change yet: fit the vignette alone
-    double validation_threshold = 0.01;      // |k^/k - 1| of a good pair
-    int validation_pairs = 30;               // good pairs in a row that freeze the calibration
-    int validation_misses = 2;               // of those, how many may be over the threshold
-    int vignette_pairs = 144;                // frame pairs kept for the vignette fit (memory)
+    bool vignette_before_response = true;  // no exposure change yet: fit the vignette alone
+    double validation_threshold = 0.01;    // |k^/k - 1| of a good pair
+    int validation_pairs = 30;             // good pairs in a row that freeze the calibration
+    int validation_misses = 2;             // of those, how many may be over the threshold
+    int vignette_pairs = 144;              // frame pairs kept for the vignette fit (memory)
+    // max(k, 1/k) of a vignette pair; 0: any; -1 (auto): 1.42 under lumaslam's exposure
+    // control (its sweep makes such pairs), else any.
+    double vignette_max_ratio = -1.0;
     bool vignette_weight_by_noise = true;    // vignette_weighting: noise | uniform
     bool response_store_by_coverage = true;  // response_store: coverage | fifo
     double failure_median = 0.03;            // median error over the window that re-opens it
@@ -153,6 +156,17 @@ struct AppConfig {
     int window_us = 5000;              // a frame's edge lies within +- this of the expected time
     int pending_edges = 64;            // edges held for matching (memory bound)
   } trigger;
+  // Who sets a live camera's exposure: the camera, or lumaslam (pipeline/exposure_control.h).
+  struct ExposureControl {
+    bool lumaslam = false;  // mode: camera | lumaslam
+    double target_mean = 105.0;
+    double smoothing = 0.35;
+    double min_us = 50.0;
+    double max_us = 0.0;
+    double sweep_octaves = 3.0;
+    double sweep_period_s = 8.0;
+    int sweep_steps = 8;
+  } exposure_control;
   struct Player {
     bool realtime = false;
     std::int64_t max_frames = 0;

@@ -137,7 +137,7 @@ int probeCommand(const ProbeOptions& o) {
   if (!spec) {
     return fail(spec.error());
   }
-  if (spec->kind == SourceSpec::Kind::Dataset) {
+  if (spec->kind == SourceSpec::Kind::Dataset || spec->kind == SourceSpec::Kind::Sim) {
     return fail(Error{ErrorKind::Usage,
                       fmt::format("--source {}: probe takes a camera (v4l2:/dev/videoN or "
                                   "libcamera:ID)",

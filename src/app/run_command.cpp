@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sys/resource.h>
 #include <thread>
 
@@ -24,6 +25,7 @@
 #include "pipeline/alloc_counter.h"
 #include "pipeline/clock.h"
 #include "pipeline/dataset_player.h"
+#include "pipeline/exposure_control.h"
 #include "pipeline/frame_pool.h"
 #include "pipeline/frontend_stage.h"
 #include "pipeline/inline_calibration.h"
@@ -298,7 +300,7 @@ int runCommand(const RunOptions& options) {
   }
   // A camera delivers at its own pace: the pipeline runs as for a paced replay (drops instead of
   // lag, asynchronous mapping).
-  if (spec->kind != SourceSpec::Kind::Dataset) {
+  if (spec->kind != SourceSpec::Kind::Dataset && spec->kind != SourceSpec::Kind::Sim) {
     cfg->player.realtime = true;
   }
   auto input = openRunInput(*spec, *cfg, options.camera_path, cfg->player.realtime);
@@ -490,6 +492,23 @@ int runCommand(const RunOptions& options) {
   rc.threads.set(threadSpec("mapping", cfg->threads.mapping));
   rc.warmup_frames = static_cast<std::uint64_t>(cfg->pipeline.warmup_frames);
   rc.max_frames = static_cast<std::uint64_t>(cfg->player.max_frames);
+  std::optional<pipeline::ExposureControl> exposure_control;
+  if (cfg->exposure_control.lumaslam) {
+    auto setup = exposureControlSetup(*cfg, in);
+    if (!setup) {
+      return fail(setup.error());
+    }
+    exposure_control.emplace(setup->config, setup->initial_us);
+    rc.exposure_control = &*exposure_control;
+    if (online) {
+      rc.sweep_wanted = [&calibration] { return calibration.wantsExposureSweep(); };
+    }
+    spdlog::info(
+        "exposure: lumaslam's (target mean {:.0f}, {:.0f}-{:.0f} us, sweep {:g} octaves "
+        "while calibrating)",
+        setup->config.target_mean, setup->config.min_us, exposure_control->maxUs(),
+        online ? setup->config.sweep_octaves : 0.0);
+  }
   auto runner = pipeline::Runner::create(**pool, in.source(), stages, rc);
   if (!runner) {
     return fail(runner.error());
@@ -588,6 +607,20 @@ int runCommand(const RunOptions& options) {
     if (const json t = in.triggerStats(); !t.is_null()) {
       j["source"]["trigger"].update(t);  // the settings of describe() plus the counters
     }
+  }
+  if (exposure_control) {
+    const pipeline::ExposureControlStats& es = exposure_control->stats();
+    j["exposure_control"] = {{"mode", "lumaslam"},
+                             {"frames", es.frames},
+                             {"skipped", es.skipped},
+                             {"sweep_frames", es.sweep_frames},
+                             {"clamped", es.clamped},
+                             {"min_requested_us", es.min_requested_us},
+                             {"max_requested_us", es.max_requested_us},
+                             {"base_us", exposure_control->base()},
+                             {"response_slope", exposure_control->slope()}};
+  } else {
+    j["exposure_control"] = {{"mode", "camera"}};
   }
   j["photometric"] = {{"normalize_exposure", cfg->calibration.normalize_exposure},
                       {"saturated_from", cfg->calibration.saturated_from},
@@ -721,6 +754,15 @@ int runCommand(const RunOptions& options) {
                                   ? json(static_cast<double>(notifier.watchdogIntervalNs()) * 1e-9)
                                   : json(nullptr)},
       {"watchdog_pings", notifier.pings()}};
+  if (in.sim) {
+    // What a `lumaslam sim` folder would hold, for the frames rendered: `lumaslam eval --gt` it.
+    const std::string truth_dir = (std::filesystem::path(options.out_dir) / "sim").string();
+    if (auto r = in.sim->writeTruth(truth_dir); !r) {
+      return fail(r.error());
+    }
+    j["source"]["truth"] = truth_dir;
+    spdlog::info("sim: truth of the {} frames rendered in {}", stats.frames_in, truth_dir);
+  }
   const std::string stats_path = (std::filesystem::path(options.out_dir) / "stats.json").string();
   if (auto r = io::writeFileAtomic(stats_path, j.dump(2) + "\n"); !r) {
     return fail(r.error());

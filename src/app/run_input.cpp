@@ -24,12 +24,16 @@ pipeline::FrameSource& RunInput::source() const {
   if (libcamera) {
     return *libcamera;
   }
+  if (sim) {
+    return *sim;
+  }
   return *player;
 }
 
 json RunInput::describe(const std::string& spec_text) const {
   const char* format = v4l2                                                ? "v4l2"
                        : libcamera                                         ? "libcamera"
+                       : sim                                               ? "sim"
                        : dataset->format() == io::DatasetFormat::TumMonoVo ? "tum_monovo"
                                                                            : "euroc";
   json j = {
@@ -242,6 +246,26 @@ drivers::gpio::TriggerConfig triggerConfig(const AppConfig& cfg, double fps) {
 
 namespace {
 
+Result<RunInput> openSimInput(const SourceSpec& spec, const AppConfig& cfg) {
+  auto sim_spec = parseSimSourceSpec(spec.location);
+  if (!sim_spec) {
+    return tl::unexpected(sim_spec.error());
+  }
+  auto src = SimSource::create(*sim_spec, cfg.exposure_control.lumaslam);
+  if (!src) {
+    return tl::unexpected(src.error());
+  }
+  RunInput in;
+  in.sim = std::move(*src);
+  in.path = "sim:" + spec.location;
+  in.width = in.sim->width();
+  in.height = in.sim->height();
+  in.camera = in.sim->simulator().cameraSpec();
+  in.frames_available = static_cast<std::size_t>(in.sim->frames());
+  in.live_photometric = in.sim->truePhotometric();
+  return in;
+}
+
 Result<RunInput> openDatasetInput(const SourceSpec& spec, bool realtime) {
   auto dataset = io::openDataset(spec.location);
   if (!dataset) {
@@ -336,6 +360,44 @@ Result<RunInput> openLiveInput(const SourceSpec& spec, const AppConfig& cfg,
 
 }  // namespace
 
+Result<ExposureControlSetup> exposureControlSetup(const AppConfig& cfg, const RunInput& in) {
+  if (!in.source().controlsExposure()) {
+    return usageError(fmt::format(
+        "exposure_control.mode: lumaslam, but {} cannot take an exposure per frame (it needs "
+        "v4l2 with controls: request and an exposure control of known unit, libcamera with "
+        "exposure: manual, a trigger.mode: trigger with exposure_from_pulse and no "
+        "pulse_plan_us, or sim:PRESET; a recording cannot)",
+        in.path));
+  }
+  const AppConfig::ExposureControl& e = cfg.exposure_control;
+  ExposureControlSetup out;
+  out.config.target_mean = e.target_mean;
+  out.config.smoothing = e.smoothing;
+  out.config.min_us = e.min_us;
+  out.config.max_us = e.max_us;
+  out.config.sweep_octaves = e.sweep_octaves;
+  out.config.sweep_period_s = e.sweep_period_s;
+  out.config.sweep_steps = e.sweep_steps;
+  out.config.latency_frames = in.source().exposureLatencyFrames();
+  if (in.trigger) {
+    out.config.fps = in.trigger->config().rate_hz;
+    out.initial_us = static_cast<double>(in.trigger->config().pulse_ns) / 1000.0;
+  } else if (in.libcamera) {
+    out.config.fps = cfg.libcamera.fps;
+    out.initial_us = cfg.libcamera.exposure_us;
+  } else if (in.sim) {
+    out.config.fps = in.sim->simulator().config().fps;
+    out.initial_us = in.sim->simulator().initialExposureMs() * 1000.0;
+  } else {
+    out.config.fps = cfg.v4l2.fps;
+    out.initial_us = cfg.v4l2.exposure_us;
+  }
+  if (!(out.config.fps > 0.0)) {
+    out.config.fps = 30.0;
+  }
+  return out;
+}
+
 Result<RunInput> openRunInput(const SourceSpec& spec, const AppConfig& cfg,
                               const std::string& camera_path, bool realtime) {
   switch (spec.kind) {
@@ -348,6 +410,8 @@ Result<RunInput> openRunInput(const SourceSpec& spec, const AppConfig& cfg,
     case SourceSpec::Kind::V4l2:
     case SourceSpec::Kind::Libcamera:
       return openLiveInput(spec, cfg, camera_path);
+    case SourceSpec::Kind::Sim:
+      return openSimInput(spec, cfg);
   }
   return usageError(fmt::format("{}: unknown source kind", spec.location));
 }

@@ -18,6 +18,7 @@
 #include <string>
 
 #include "app/config.h"
+#include "app/sim_source.h"
 #include "app/source_spec.h"
 #include "core/camera_spec.h"
 #include "core/error.h"
@@ -25,6 +26,7 @@
 #include "io/dataset.h"
 #include "libcamera/libcamera_source.h"
 #include "pipeline/dataset_player.h"
+#include "pipeline/exposure_control.h"
 #include "v4l2/v4l2_source.h"
 
 namespace lumaslam::app {
@@ -42,6 +44,7 @@ struct RunInput {
   std::unique_ptr<drivers::v4l2::V4l2Source> v4l2;
   std::unique_ptr<drivers::libcam::LibcameraSource> libcamera;
   std::unique_ptr<drivers::gpio::TriggeredSource> trigger;  // wraps the camera when configured
+  std::unique_ptr<SimSource> sim;  // --source sim:...: the simulator as a camera
 
   [[nodiscard]] pipeline::FrameSource& source() const;
   [[nodiscard]] const io::PhotometricFiles& photometric() const {
@@ -67,6 +70,16 @@ drivers::libcam::LibcameraConfig libcameraConfig(const AppConfig& cfg, const std
 
 // The GPIO settings of the config; the trigger rate defaults to the camera's (fps).
 drivers::gpio::TriggerConfig triggerConfig(const AppConfig& cfg, double fps);
+
+// lumaslam's exposure control for the opened source (exposure_control.mode: lumaslam): its
+// settings (the camera's frame rate, the driver's latency) and the exposure it starts from (the
+// configured manual exposure or trigger pulse; 0: a quarter of the frame period). A Usage error
+// naming the source and what it would need when the source cannot take a per-frame exposure.
+struct ExposureControlSetup {
+  pipeline::ExposureControlConfig config;
+  double initial_us = 0.0;
+};
+Result<ExposureControlSetup> exposureControlSetup(const AppConfig& cfg, const RunInput& in);
 
 // Opens the source. `camera_path` overrides the config's `camera:` key (empty: keep it).
 Result<RunInput> openRunInput(const SourceSpec& spec, const AppConfig& cfg,

@@ -15,9 +15,13 @@ Result<SourceSpec> parseSourceSpec(const std::string& text) {
     spec.kind = SourceSpec::Kind::V4l2;
   } else if (kind == "libcamera") {
     spec.kind = SourceSpec::Kind::Libcamera;
+  } else if (kind == "sim") {
+    spec.kind = SourceSpec::Kind::Sim;
   } else {
-    return usageError(fmt::format(
-        "--source '{}': expected dataset:PATH, v4l2:/dev/videoN or libcamera:ID", text));
+    return usageError(
+        fmt::format("--source '{}': expected dataset:PATH, v4l2:/dev/videoN, "
+                    "libcamera:ID or sim:PRESET[:SEED[:FRAMES]]",
+                    text));
   }
   if (rest.empty()) {
     return usageError(fmt::format("--source '{}': nothing after '{}:'", text, kind));

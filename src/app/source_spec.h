@@ -1,5 +1,6 @@
 #pragma once
-// Parses the --source argument of DESIGN.md §8: dataset:PATH, v4l2:/dev/videoN, libcamera:ID.
+// Parses the --source argument of DESIGN.md §8: dataset:PATH, v4l2:/dev/videoN, libcamera:ID,
+// and sim:PRESET[:SEED[:FRAMES]] (the simulator as a live, drivable camera: app/sim_source.h).
 //
 // Thread-safety: reentrant.
 
@@ -10,8 +11,8 @@
 namespace lumaslam::app {
 
 struct SourceSpec {
-  enum class Kind { Dataset, V4l2, Libcamera } kind = Kind::Dataset;
-  std::string location;  // dataset path, device node or camera id
+  enum class Kind { Dataset, V4l2, Libcamera, Sim } kind = Kind::Dataset;
+  std::string location;  // dataset path, device node, camera id or sim preset[:seed[:frames]]
 };
 
 Result<SourceSpec> parseSourceSpec(const std::string& text);

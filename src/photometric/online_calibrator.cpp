@@ -408,7 +408,11 @@ CalibratorUpdate OnlineCalibrator::process(const CalibrationFrame& frame) {
     }
     if (config_.estimate_vignette) {
       const int back = farPartner(cur);
-      if (back > 0 && addPairSet(cur, *entryBack(back), ratio_back(back), vignette_store_)) {
+      const double vk = back > 0 ? ratio_back(back) : kNaN;
+      const bool ratio_ok =
+          config_.vignette_max_log_ratio <= 0.0 ||
+          (std::isfinite(vk) && std::abs(std::log(vk)) <= config_.vignette_max_log_ratio);
+      if (back > 0 && ratio_ok && addPairSet(cur, *entryBack(back), vk, vignette_store_)) {
         ++stats_.vignette_pairs;
       }
     }

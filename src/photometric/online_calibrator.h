@@ -92,6 +92,12 @@ struct CalibratorConfig {
   // ... for the vignette fit: its samples are dark and its radial motion small, so it is noise-
   // bound; three times the response's (docs/CALIBRATION.md: 0.3-1.5 % instead of 0.3-2.3 %)
   std::size_t vignette_sets = 144;
+  // A vignette pair's frames may differ in exposure by at most this |ln k| (0: any ratio).
+  // For the calibration sweep of lumaslam's exposure control (docs/CALIBRATION.md): its pairs of
+  // very different exposure made worse vignette samples (seed 3: 1.82 -> 0.76 % with 0.35 and a
+  // stepped sweep). Not for a camera's own auto-exposure: there it cost the calibrate CLI test's
+  // sequence 0.27 -> 1.17 %.
+  double vignette_max_log_ratio = 0.0;
   // PixelPairs per stored pair; 0: room for every track's samples, max_tracks x
   // samplesPerMatch(correspondences).
   std::size_t pairs_per_set = 0;

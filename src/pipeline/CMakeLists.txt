@@ -2,6 +2,7 @@
 lumaslam_add_library(lumaslam_pipeline
   SOURCES
     alloc_counter_fallback.cpp
+    exposure_control.cpp
     frame_pool.cpp
     frontend_stage.cpp odometry_stage.cpp
     inline_calibration.cpp

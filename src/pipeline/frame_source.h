@@ -46,6 +46,16 @@ class FrameSource {
   virtual Result<SourceStatus> next(FrameSlot& slot) = 0;
   // Stops streaming; idempotent.
   virtual void stop() = 0;
+
+  // lumaslam's exposure control (pipeline/exposure_control.h, run by the Runner on the source
+  // thread): whether this source applies an exposure asked per frame, how many frames after
+  // the request the exposure takes effect (a driver queueing buffers with their controls
+  // applies it to the frames it queues from then on), and the request itself (µs; source
+  // thread only; no allocation, no blocking). A source that cannot is left to the camera's
+  // own exposure (the defaults).
+  [[nodiscard]] virtual bool controlsExposure() const { return false; }
+  [[nodiscard]] virtual int exposureLatencyFrames() const { return 1; }
+  virtual void requestExposure(double exposure_us) { (void)exposure_us; }
 };
 
 }  // namespace lumaslam::pipeline

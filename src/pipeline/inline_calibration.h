@@ -134,6 +134,12 @@ class InlineCalibration final : public ReplayGate, public CalibrationFeed {
   [[nodiscard]] bool replayedUpTo(std::uint64_t s) const override;
 
   [[nodiscard]] CalibrationSnapshot snapshot() const;
+  // Thread-safe (one relaxed load): whether the calibration still wants the exposure sweep of
+  // lumaslam's exposure control, i.e. it is not validated (RunnerConfig::sweep_wanted).
+  [[nodiscard]] bool wantsExposureSweep() const {
+    return state_.load(std::memory_order_relaxed) !=
+           static_cast<int>(photometric::CalibrationState::Validated);
+  }
   // Liveness for the watchdog: bumps on every loop iteration of the calibration thread.
   [[nodiscard]] std::uint64_t heartbeat() const {
     return heartbeat_.load(std::memory_order_relaxed);

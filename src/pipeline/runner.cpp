@@ -14,6 +14,9 @@ namespace lumaslam::pipeline {
 
 namespace {
 
+// The exposure control's mean grey level reads every 4th pixel of every 4th row.
+constexpr int kExposureMeanStep = 4;
+
 // A CPU hint for spin loops (x86 PAUSE / Arm YIELD), nothing elsewhere. Inline asm rather
 // than intrinsics so the same source builds for every target.
 inline void cpuRelax() {
@@ -219,6 +222,13 @@ Runner::Step Runner::produce(SlotIndex& out) {
   }
   have_source_seq_ = true;
   next_source_seq_ = seq + 1;
+  if (config_.exposure_control != nullptr && source_.controlsExposure()) {
+    const double exposure_us =
+        slot.meta.has(FlagExposureUnknown) ? 0.0 : static_cast<double>(slot.meta.exposure_us);
+    const bool sweep = config_.sweep_wanted && config_.sweep_wanted();
+    source_.requestExposure(config_.exposure_control->next(
+        exposure_us, sampledMean(slot.raw.view().asConst(), kExposureMeanStep), sweep));
+  }
   slot.meta.t_enqueue_ns = monotonicNs();
   if (out == kInvalidSlot) {
     bump(dropped_exhausted_);  // every slot is held downstream: this frame is lost

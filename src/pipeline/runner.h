@@ -31,6 +31,7 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <span>
@@ -38,6 +39,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "pipeline/exposure_control.h"
 #include "pipeline/frame.h"
 #include "pipeline/frame_pool.h"
 #include "pipeline/frame_source.h"
@@ -58,6 +60,12 @@ struct RunnerConfig {
   std::uint64_t warmup_frames = 100;     // allocations are counted after this many frames
   std::uint64_t max_frames = 0;          // stop after this many frames in; 0 = until the end
   bool stop_on_signal = true;            // poll shutdown::requested() once per frame
+  // lumaslam's exposure control: when set and the source controlsExposure(), every frame the
+  // source delivers (its exposure and sampled mean grey level) gives the exposure the source is
+  // asked for next, with the calibration sweep while `sweep_wanted()` (read once per frame,
+  // on the source thread; typically InlineCalibration::wantsExposureSweep). Both are lent.
+  ExposureControl* exposure_control = nullptr;
+  std::function<bool()> sweep_wanted;
 };
 
 struct StageStats {

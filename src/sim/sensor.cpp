@@ -47,6 +47,8 @@ const char* exposureModeName(ExposureConfig::Mode mode) {
       return "schedule";
     case ExposureConfig::Mode::Auto:
       return "auto";
+    case ExposureConfig::Mode::External:
+      return "external";
   }
   return "?";
 }
@@ -66,6 +68,11 @@ double ExposureController::exposureFor(int n) {
       e = initial_ms_ * std::exp2(0.5 * config_.schedule_octaves * std::sin(phase));
       break;
     }
+    case ExposureConfig::Mode::External:
+      e = std::clamp(external_ms_ > 0.0 ? external_ms_ : initial_ms_, config_.min_ms,
+                     1000.0 / fps_);
+      exposures_.push_back(e);
+      return e;
     case ExposureConfig::Mode::Auto: {
       if (n == 0) {
         e = initial_ms_;

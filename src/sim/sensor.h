@@ -10,10 +10,12 @@
 // Without noise, inverting M with the written pcalib/vignette/exposure recovers
 // L * e * k * gain to within half a step of the inverse response.
 //
-// Exposure: fixed, scheduled (a smooth sweep over a range, for calibration), or an
-// auto-exposure controller: the exposure of frame n aims at a target mean grey level using the
-// mean measured `lag` frames earlier, moving a fraction `smoothing` of the way (in log), clamped
-// to [min_ms, max_ms].
+// Exposure: fixed, scheduled (a smooth sweep over a range, for calibration), an auto-exposure
+// controller: the exposure of frame n aims at a target mean grey level using the mean measured
+// `lag` frames earlier, moving a fraction `smoothing` of the way (in log), clamped to
+// [min_ms, max_ms]; or external: whatever setExternal() last asked (a camera under lumaslam's
+// exposure control, pipeline/exposure_control.h), clamped to [min_ms, the frame period], the
+// longest exposure the frame rate allows (max_ms is the camera's own auto-exposure's limit).
 //
 // Thread-safety: thread-bound (the controller has state; the noise table is immutable).
 
@@ -35,7 +37,7 @@ struct SensorConfig {
 };
 
 struct ExposureConfig {
-  enum class Mode { Fixed, Schedule, Auto };
+  enum class Mode { Fixed, Schedule, Auto, External };
   Mode mode = Mode::Auto;
   double fixed_ms = 0.0;       // Fixed: 0 = whatever brings frame 0 to the target mean
   double target_mean = 105.0;  // grey level the auto-exposure aims at
@@ -57,12 +59,15 @@ class ExposureController {
   double exposureFor(int n);
   // The mean grey level of frame n as rendered.
   void observe(int n, double mean_grey);
+  // External mode: the exposure of the frames from the next one on (<= 0: the initial one).
+  void setExternal(double ms) { external_ms_ = ms; }
 
  private:
   ExposureConfig config_;
   double fps_;
   double initial_ms_;
   const photometric::Response& response_;
+  double external_ms_ = 0.0;
   std::vector<double> exposures_;
   std::vector<double> means_;
 };

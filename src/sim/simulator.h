@@ -77,6 +77,10 @@ class Simulator {
   // radiance image it was made from.
   FrameInfo next(ImageU8& out, ImageF32* radiance = nullptr);
   [[nodiscard]] int nextIndex() const { return next_; }
+  // ExposureConfig::Mode::External: the exposure of the frames from the next one on.
+  void setNextExposureMs(double ms) { exposure_->setExternal(ms); }
+  // The exposure of frame 0 (the camera's auto-exposure settled on the first view).
+  [[nodiscard]] double initialExposureMs() const { return initial_exposure_ms_; }
 
   [[nodiscard]] const SimConfig& config() const { return config_; }
   [[nodiscard]] const Intrinsics& intrinsics() const { return k_; }

@@ -23,6 +23,7 @@
 
 #include "pipeline/alloc_counter.h"
 #include "pipeline/clock.h"
+#include "pipeline/exposure_control.h"
 #include "pipeline/frame.h"
 #include "v4l2/v4l2_source.h"
 
@@ -481,6 +482,62 @@ TEST(V4l2Hil, ExposurePlanInRequestModeIsExactPerFrame) {
       "HIL exposure plan (requests): %d of %d frames changed exposure, black %.1f, "
       "%.2f levels per ms, %d frames' picture off their read-back\n",
       changes, n, black, slope * 1000.0, mismatched);
+}
+
+// lumaslam's exposure control on vivid_exp in request mode, as the Runner runs it on the source
+// thread: each frame's exposure and sampled mean give the next request. Without the sweep the
+// picture settles at the target mean; with it the read-back exposures span the octaves asked
+// for, around the same base. Exposure limits are the control's (0.1-20 ms).
+TEST(V4l2Hil, ExposureControlOfLumaslamSettlesAndSweepsThroughRequests) {
+  REQUIRE_DEVICE();
+  if (std::getenv("LUMASLAM_HIL_EXPOSURE") == nullptr) {  // NOLINT(concurrency-mt-unsafe)
+    GTEST_SKIP() << "stock vivid has no exposure control; guest.sh runs this on vivid_exp";
+  }
+  V4l2Config cfg = baseConfig();
+  cfg.controls = "request";
+  cfg.exposure_mode = "manual";
+  cfg.exposure_us = 2000;
+  auto src = openOrFail(cfg);
+  ASSERT_TRUE(src);
+  ASSERT_TRUE(src->controlsExposure());
+  ASSERT_TRUE(src->start());
+  pipeline::ExposureControlConfig ec;
+  ec.fps = cfg.fps;
+  ec.target_mean = 60.0;
+  ec.min_us = 100.0;
+  ec.max_us = 20000.0;
+  ec.latency_frames = src->exposureLatencyFrames();
+  ec.sweep_octaves = 2.0;
+  ec.sweep_period_s = 1.6;  // 40 frames at 25 fps
+  pipeline::ExposureControl control(ec, cfg.exposure_us);
+  FrameSlot slot = makeSlot();
+  constexpr std::size_t kSettle = 60;
+  constexpr std::size_t kFrames = kSettle + 80;
+  std::vector<double> means;
+  const Captured c = capture(*src, slot, kFrames, 30.0, [&](std::size_t i) {
+    const double mean = pipeline::sampledMean(slot.raw.view().asConst(), 4);
+    means.push_back(mean);
+    const bool unknown = slot.meta.has(pipeline::FlagExposureUnknown);
+    const double e = unknown ? 0.0 : static_cast<double>(slot.meta.exposure_us);
+    src->requestExposure(control.next(e, mean, i > kSettle));
+  });
+  ASSERT_EQ(c.meta.size(), kFrames);
+  EXPECT_EQ(control.stats().skipped, 0U);
+  EXPECT_NEAR(means[kSettle - 1], 60.0, 3.0) << "settled mean";
+  const auto settled_us = static_cast<double>(c.meta[kSettle - 1].exposure_us);
+  double lo = 1e9;
+  double hi = 0.0;
+  for (std::size_t i = kSettle + 20; i < kFrames; ++i) {  // the last 60 frames: 1.5 periods
+    lo = std::min(lo, static_cast<double>(c.meta[i].exposure_us));
+    hi = std::max(hi, static_cast<double>(c.meta[i].exposure_us));
+  }
+  const double span = std::log2(hi / lo);
+  EXPECT_NEAR(span, 2.0, 0.4);
+  EXPECT_NEAR(std::log2(std::sqrt(hi * lo) / settled_us), 0.0, 0.3) << "sweep around the base";
+  std::printf(
+      "HIL exposure control (requests, latency %d): settled at %.0f us, mean %.1f (target 60), "
+      "sweep %.0f-%.0f us = %.2f octaves (asked 2), slope %.2f\n",
+      ec.latency_frames, settled_us, means[kSettle - 1], lo, hi, span, control.slope());
 }
 
 TEST(V4l2Hil, DroppedBuffersShowAsCountedFlaggedGaps) {

@@ -1,5 +1,7 @@
 // `lumaslam run` end to end, as a user runs it: exit codes, messages and stats.json.
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -7,6 +9,7 @@
 #include <string>
 #include <thread>
 #include <unistd.h>
+#include <utility>
 #include <vector>
 
 #include <gmock/gmock.h>
@@ -181,6 +184,82 @@ TEST_F(RunCli, BrokenConfigIsUsageErrorNamingKeyAndLine) {
 // Three frames are too few to estimate anything: the run succeeds, reports the calibration as
 // still estimating, and writes no calibration files (nothing estimated is not a calibration).
 // Frames too small for the ORB front end are a usage error that says so.
+// lumaslam's exposure control needs a source that takes an exposure per frame; a recording
+// cannot, and the run says so before it starts.
+TEST_F(RunCli, ExposureControlOnARecordingIsUsageErrorSayingWhatItNeeds) {
+  const fs::path cfg = dir_ / "ec.yaml";
+  std::ofstream(cfg) << "exposure_control: {mode: lumaslam}\n";
+  const Outcome o = run({"run", "--source", "dataset:" + makeTum(3).string(), "--config",
+                         cfg.string(), "--out", (dir_ / "o").string(), "-q"});
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_THAT(o.err, HasSubstr("cannot take an exposure per frame"));
+  EXPECT_THAT(o.err, HasSubstr("controls: request"));
+}
+
+TEST_F(RunCli, BadSimSourceIsUsageError) {
+  Outcome o = run({"run", "--source", "sim:autoexp:x", "--out", (dir_ / "o").string(), "-q"});
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_THAT(o.err, HasSubstr("sim:PRESET[:SEED[:FRAMES]]"));
+  o = run({"run", "--source", "sim:nosuch", "--out", (dir_ / "o").string(), "-q"});
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_THAT(o.err, HasSubstr("nosuch"));
+}
+
+// The simulator as a live camera under lumaslam's exposure control: while the inline
+// calibration estimates, every frame is rendered with the exposure the control asked for, the
+// sweep spans its 3 octaves, and the truth of the rendered frames is written beside the outputs.
+// With the camera's own exposure (the default) the same preset stays within its auto-exposure's
+// narrow band.
+TEST_F(RunCli, SimSourceUnderExposureControlSweepsWhileCalibrating) {
+  const auto span_octaves = [](const fs::path& times) {
+    std::ifstream in(times);
+    double lo = 1e9;
+    double hi = 0.0;
+    int n = 0;
+    std::string id;
+    double t = 0.0;
+    double e = 0.0;
+    while (in >> id >> t >> e) {
+      lo = std::min(lo, e);
+      hi = std::max(hi, e);
+      ++n;
+    }
+    return std::pair{n, std::log2(hi / lo)};
+  };
+  const fs::path cfg = dir_ / "ec.yaml";
+  std::ofstream(cfg) << "exposure_control: {mode: lumaslam}\nslam: {enabled: false}\n";
+  const fs::path out = dir_ / "ctl";
+  Outcome o = run({"run", "--source", "sim:autoexp:1:210", "--photometric", "online", "--config",
+                   cfg.string(), "--out", out.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  auto j = stats(out);
+  EXPECT_EQ(j["exposure_control"]["mode"], "lumaslam");
+  EXPECT_EQ(j["exposure_control"]["frames"], 210);
+  EXPECT_EQ(j["exposure_control"]["skipped"], 0);
+  // 7 of the 8 one-second steps; a validation stops it at the next zero crossing only (frame 240)
+  EXPECT_GE(j["exposure_control"]["sweep_frames"].get<int>(), 200);
+  EXPECT_EQ(j["source"]["format"], "sim");
+  const auto [n, span] = span_octaves(out / "sim" / "times.txt");
+  EXPECT_EQ(n, 210);
+  EXPECT_GT(span, 2.5) << "the sweep's 3 octaves (less what the scene's brightness moved)";
+  EXPECT_TRUE(fs::exists(out / "sim" / "groundtruth.txt"));
+  EXPECT_TRUE(fs::exists(out / "sim" / "pcalib.txt"));
+
+  const fs::path cfg2 = dir_ / "cam.yaml";
+  std::ofstream(cfg2) << "slam: {enabled: false}\n";
+  const fs::path out2 = dir_ / "cam";
+  o = run({"run", "--source", "sim:autoexp:1:210", "--photometric", "online", "--config",
+           cfg2.string(), "--out", out2.string(), "-q"});
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  j = stats(out2);
+  EXPECT_EQ(j["exposure_control"]["mode"], "camera");
+  const auto [n2, span2] = span_octaves(out2 / "sim" / "times.txt");
+  EXPECT_EQ(n2, 210);
+  EXPECT_LT(span2, 1.5);
+  std::printf("exposure span over 210 frames: lumaslam's control %.2f octaves, the camera's %.2f\n",
+              span, span2);
+}
+
 TEST_F(RunCli, OnlinePhotometricOnTooShortASequenceWritesNoCalibration) {
   Outcome o = run({"run", "--source", "dataset:" + makeTum(3).string(), "--photometric", "online",
                    "--out", (dir_ / "tiny").string(), "-q"});

@@ -152,6 +152,38 @@ TEST(Config, ResponseStoreIsAChoice) {
   EXPECT_THAT(errorOf("photometric:\n  response_store: newest\n"), HasSubstr("'coverage', 'fifo'"));
 }
 
+TEST(Config, VignetteMaxRatioIsAutoZeroOrAtLeastOne) {
+  EXPECT_DOUBLE_EQ(defaults().calibration.vignette_max_ratio, -1.0);  // auto
+  auto cfg = parseConfig("photometric:\n  vignette_max_ratio: 0\n", "user.yaml", defaults());
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_DOUBLE_EQ(cfg->calibration.vignette_max_ratio, 0.0);
+  cfg = parseConfig("photometric:\n  vignette_max_ratio: 2\n", "user.yaml", defaults());
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_DOUBLE_EQ(cfg->calibration.vignette_max_ratio, 2.0);
+  EXPECT_THAT(errorOf("photometric:\n  vignette_max_ratio: 0.7\n"),
+              HasSubstr("expected auto, 0 (off) or a number in [1, 1000]"));
+}
+
+TEST(Config, ExposureControlSection) {
+  const AppConfig d = defaults();
+  EXPECT_FALSE(d.exposure_control.lumaslam);
+  EXPECT_DOUBLE_EQ(d.exposure_control.sweep_octaves, 3.0);
+  EXPECT_DOUBLE_EQ(d.exposure_control.sweep_period_s, 8.0);
+  EXPECT_EQ(d.exposure_control.sweep_steps, 8);
+  auto cfg = parseConfig(
+      "exposure_control:\n  mode: lumaslam\n  target_mean: 90\n  max_us: 20000\n"
+      "  sweep_octaves: 2\n  sweep_steps: 0\n",
+      "user.yaml", d);
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_TRUE(cfg->exposure_control.lumaslam);
+  EXPECT_DOUBLE_EQ(cfg->exposure_control.target_mean, 90.0);
+  EXPECT_DOUBLE_EQ(cfg->exposure_control.max_us, 20000.0);
+  EXPECT_DOUBLE_EQ(cfg->exposure_control.sweep_octaves, 2.0);
+  EXPECT_EQ(cfg->exposure_control.sweep_steps, 0);
+  EXPECT_THAT(errorOf("exposure_control:\n  mode: auto\n"), HasSubstr("'camera', 'lumaslam'"));
+  EXPECT_THAT(errorOf("exposure_control:\n  sweep_period: 4\n"), HasSubstr("sweep_period"));
+}
+
 TEST(Config, MalformedYamlNamesLine) {
   const std::string e = errorOf("pipeline:\n  pool_slots: [1, 2\n");
   EXPECT_THAT(e, HasSubstr("not valid YAML"));

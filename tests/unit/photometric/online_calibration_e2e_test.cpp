@@ -4,6 +4,7 @@
 // the estimator measured when this test was written (docs/CALIBRATION.md), so a regression of the
 // correspondences (sub-pixel refinement) or of the response model (forward EMoR) fails it.
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <functional>
 #include <optional>
@@ -14,6 +15,7 @@
 #include "eval/photometric_metrics.h"
 #include "photometric/detail/level_coverage.h"
 #include "photometric/online_calibrator.h"
+#include "pipeline/exposure_control.h"
 #include "sim/simulator.h"
 #include "slam/features/feature_tracker.h"
 
@@ -32,9 +34,12 @@ using Tweak = std::function<void(CalibratorConfig&)>;
 using PerFrame = std::function<void(const OnlineCalibrator&)>;
 using SimTweak = std::function<void(sim::SimConfig&)>;
 
+// `control`: the simulated camera under lumaslam's exposure control (pipeline/exposure_control.h),
+// with the calibration sweep until validation, instead of its own auto-exposure.
 E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "autoexp",
                       const Check& check = {}, const Tweak& tweak = {},
-                      const PerFrame& per_frame = {}, const SimTweak& sim_tweak = {}) {
+                      const PerFrame& per_frame = {}, const SimTweak& sim_tweak = {},
+                      const pipeline::ExposureControlConfig* control = nullptr) {
   E2eResult out;
   auto cfg = sim::presetConfig(preset, seed);
   EXPECT_TRUE(cfg);
@@ -45,10 +50,17 @@ E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "auto
   if (sim_tweak) {
     sim_tweak(*cfg);
   }
+  if (control != nullptr) {
+    cfg->exposure.mode = sim::ExposureConfig::Mode::External;
+  }
   sim::finalizeConfig(*cfg);
   auto simr = sim::Simulator::create(*cfg);
   EXPECT_TRUE(simr) << simr.error().message;
   sim::Simulator& s = **simr;
+  std::optional<pipeline::ExposureControl> ec;
+  if (control != nullptr) {
+    ec.emplace(*control, s.initialExposureMs() * 1000.0);
+  }
   auto basis = readInvEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/invemor.txt");
   CalibratorConfig cc;
   cc.width = cfg->width;
@@ -57,6 +69,9 @@ E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "auto
   cc.forward_emor_path = std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt";
   if (tweak) {
     tweak(cc);
+  }
+  if (control != nullptr) {  // what `lumaslam run` uses under the control (vignette_max_ratio)
+    cc.vignette_max_log_ratio = 0.35;
   }
   OnlineCalibrator cal;
   EXPECT_TRUE(cal.configure(cc, basis ? std::optional<InvEmorModel>(*basis) : std::nullopt));
@@ -83,6 +98,12 @@ E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "auto
       }
     }
     cal.process(f);
+    if (ec) {
+      s.setNextExposureMs(ec->next(info.exposure_ms * 1000.0,
+                                   pipeline::sampledMean(img.view().asConst(), 4),
+                                   cal.state() != CalibrationState::Validated) /
+                          1000.0);
+    }
     if (per_frame) {
       per_frame(cal);
     }
@@ -111,6 +132,21 @@ TEST(OnlineCalibrationAccuracy, AutoExposureSequenceAgainstTruth) {
   // response 4.1 %, vignette 1.2 %, not validated within the 360 frames (with the R^6 term:
   // 4.0 %, 2.4 %; before flat sampling: 5.5 %, 4.75 %; before the LK refinement ~20 %).
   EXPECT_LE(r.response_pct, 5.5);
+  EXPECT_LE(r.vignette_pct, 2.0);
+}
+
+// The same scenes with the camera under lumaslam's exposure control: the calibration sweep (3
+// octaves in 8 steps over 8 s, on top of its auto-exposure) shows the response the bright and
+// dark levels the camera's own auto-exposure never reaches (docs/CALIBRATION.md, "lumaslam's
+// exposure control"), so the whole-range response is within the issue's 1 % where the camera's
+// own gives 4 % (the test above), and it validates.
+TEST(OnlineCalibrationAccuracy, ExposureControlSweepCalibratesTheWholeRange) {
+  const pipeline::ExposureControlConfig control;
+  const E2eResult r = runSequence(1, 360, "autoexp", {}, {}, {}, {}, &control);
+  // Measured 2026-12-25: response 0.41 %, vignette 1.56 %, validated at 345 (the vignette bound
+  // is the test above's: at 320x240 its samples are noisier than at 640x480).
+  EXPECT_TRUE(r.validated);
+  EXPECT_LE(r.response_pct, 1.0);
   EXPECT_LE(r.vignette_pct, 2.0);
 }
 

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -21,6 +22,7 @@
 #include "photometric/response_estimation.h"
 #include "photometric/vignette.h"
 #include "photometric/vignette_estimation.h"
+#include "pipeline/exposure_control.h"
 #include "sim/simulator.h"
 #include "slam/features/feature_tracker.h"
 
@@ -59,6 +61,10 @@ int main(int argc, char** argv) {
   if (const char* n = std::getenv("PROBE_MAX_MS")) {
     cfg->exposure.max_ms = std::atof(n);
   }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (std::getenv("PROBE_CONTROL") != nullptr) {
+    cfg->exposure.mode = sim::ExposureConfig::Mode::External;
+  }
   sim::finalizeConfig(*cfg);
   auto simr = sim::Simulator::create(*cfg);
   if (!simr) {
@@ -71,10 +77,33 @@ int main(int argc, char** argv) {
   std::vector<ImageU8> images(static_cast<std::size_t>(frames));
   std::vector<sim::FrameInfo> infos;
   infos.reserve(static_cast<std::size_t>(frames));
-  for (int i = 0; i < frames; ++i) {
+  // PROBE_CONTROL=1: the camera under lumaslam's exposure control (auto-exposure + calibration
+  // sweep while not validated), frames rendered in the first pass as the control asks.
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  const bool control_on = std::getenv("PROBE_CONTROL") != nullptr;
+  std::optional<pipeline::ExposureControl> control;
+  if (control_on) {
+    pipeline::ExposureControlConfig ec;
+    ec.fps = cfg->fps;
+    ec.target_mean = cfg->exposure.target_mean;
+    // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+    if (const char* n = std::getenv("PROBE_CONTROL_OCTAVES")) {
+      ec.sweep_octaves = std::atof(n);
+    }
+    // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+    if (const char* n = std::getenv("PROBE_CONTROL_PERIOD")) {
+      ec.sweep_period_s = std::atof(n);
+    }
+    // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+    if (const char* n = std::getenv("PROBE_CONTROL_STEPS")) {
+      ec.sweep_steps = std::atoi(n);
+    }
+    control.emplace(ec, s.initialExposureMs() * 1000.0);
+  }
+  for (int i = 0; i < frames && !control_on; ++i) {
     infos.push_back(s.next(images[static_cast<std::size_t>(i)]));
   }
-  {
+  if (!control_on) {
     std::vector<double> hist(9, 0.0);
     for (const ImageU8& img : images) {
       for (std::size_t i = 0; i < img.pixelCount(); ++i) {
@@ -90,6 +119,9 @@ int main(int argc, char** argv) {
   auto basis = ph::readInvEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/invemor.txt");
   const auto fwd = ph::readEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt");
   ph::CalibratorConfig cc;
+  if (control) {  // what `lumaslam run` uses under the exposure control (vignette_max_ratio auto)
+    cc.vignette_max_log_ratio = 0.35;
+  }
   cc.width = w;
   cc.height = h;
   cc.max_tracks = 600;
@@ -121,6 +153,10 @@ int main(int argc, char** argv) {
   if (const char* n = std::getenv("PROBE_SETS")) {
     cc.vignette_sets = static_cast<std::size_t>(std::atoi(n));
     cc.response_sets = cc.vignette_sets;
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_VIG_MAXLK")) {
+    cc.vignette_max_log_ratio = std::atof(n);
   }
   // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* n = std::getenv("PROBE_MINSETS")) {
@@ -196,6 +232,9 @@ int main(int argc, char** argv) {
     ph::CalibrationFrame f;
     f.reserve(w, h, 600);
     for (int i = 0; i < frames; ++i) {
+      if (static_cast<std::size_t>(i) >= infos.size()) {  // closed loop, first pass
+        infos.push_back(s.next(images[static_cast<std::size_t>(i)]));
+      }
       const ImageU8& img = images[static_cast<std::size_t>(i)];
       auto tracks = tracker.track(img.view());
       f.sequence = static_cast<std::uint64_t>(i);
@@ -231,6 +270,13 @@ int main(int argc, char** argv) {
                                                cfg->fps / 1000.0;
       }
       cal.process(f);
+      if (control && start == nullptr) {
+        const double next_us =
+            control->next(infos[static_cast<std::size_t>(i)].exposure_ms * 1000.0,
+                          pipeline::sampledMean(img.view().asConst(), 4),
+                          cal.state() != ph::CalibrationState::Validated);
+        s.setNextExposureMs(next_us / 1000.0);
+      }
       // NOLINTNEXTLINE(concurrency-mt-unsafe): single-threaded tool
       if (start == nullptr && std::getenv("PROBE_VAL") != nullptr) {
         std::printf("val %d %s %.4f\n", i, ph::toString(cal.state()),

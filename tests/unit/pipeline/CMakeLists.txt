@@ -14,6 +14,8 @@ lumaslam_add_test(pipeline_inline_calibration_test SOURCES inline_calibration_te
                   DEPS lumaslam_pipeline LABELS unit)
 lumaslam_add_test(pipeline_frontend_test SOURCES frontend_test.cpp DEPS lumaslam_pipeline
                   LABELS unit)
+lumaslam_add_test(pipeline_exposure_control_test SOURCES exposure_control_test.cpp
+                  DEPS lumaslam_pipeline LABELS unit)
 lumaslam_add_test(pipeline_thread_table_test SOURCES thread_table_test.cpp
                   DEPS lumaslam_pipeline LABELS unit)
 

@@ -182,5 +182,30 @@ TEST(ZeroAllocation, RunnerDetectsAnAllocatingStage) {
   EXPECT_EQ(st->allocsAfterWarmup(), kFrames - kWarmup);
 }
 
+// lumaslam's exposure control runs on the source thread once per frame (the sampled mean, the
+// controller, the request): nothing of it allocates, threaded or sync.
+TEST(ZeroAllocation, ExposureControlOnTheSourceThread) {
+  SKIP_WITHOUT_COUNTER();
+  for (const bool sync : {true, false}) {
+    testing::ModelCameraSource cam(kW, kH, kFrames, 0.5, 0.5, 1000.0);
+    auto pool = FramePool::create({Runner::minPoolSlots(4, 1), kW, kH, 2});
+    ASSERT_TRUE(pool.has_value());
+    PyramidStage pyramid;
+    std::array<Stage*, 1> stages{&pyramid};
+    ExposureControl control(ExposureControlConfig{}, 1000.0);
+    std::uint64_t n = 0;
+    RunnerConfig cfg = allocConfig(OverflowPolicy::WaitForSpace);
+    cfg.exposure_control = &control;
+    cfg.sweep_wanted = [&n] { return ++n < kFrames / 2; };
+    auto runner = Runner::create(**pool, cam, stages, cfg);
+    ASSERT_TRUE(runner.has_value());
+    auto st = sync ? (*runner)->runSync() : (*runner)->run();
+    ASSERT_TRUE(st.has_value());
+    EXPECT_EQ(cam.requests(), kFrames);
+    EXPECT_GT(control.stats().sweep_frames, kFrames / 4);
+    expectZeroAfterWarmup(*st);
+  }
+}
+
 }  // namespace
 }  // namespace lumaslam::pipeline

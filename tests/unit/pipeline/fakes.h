@@ -4,8 +4,10 @@
 //
 // Thread-safety: thread-bound (the source thread), like the real sources.
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <string>
@@ -99,6 +101,69 @@ class CountingSource final : public FrameSource {
 
 // An io::Dataset held in memory: frames 33 ms apart (t starting at 1 s), exposure known on even
 // frames only, images a deterministic pattern.
+// A camera that takes an exposure per frame (for lumaslam's exposure control): each frame is a
+// uniform picture of mean 255 (radiance * e[µs] * 1e-4)^gamma, clipped, taken with the
+// exposure last requested before the previous frame was delivered (latency 1); its metadata
+// carries that exposure. Records what was asked; allocates nothing per frame.
+class ModelCameraSource final : public FrameSource {
+ public:
+  ModelCameraSource(int width, int height, std::uint64_t frames, double gamma, double radiance,
+                    double initial_us)
+      : width_(width),
+        height_(height),
+        frames_(frames),
+        gamma_(gamma),
+        radiance_(radiance),
+        exposure_us_(initial_us),
+        exposures_(frames, 0.0) {}
+
+  [[nodiscard]] const char* name() const override { return "model-camera"; }
+  [[nodiscard]] int width() const override { return width_; }
+  [[nodiscard]] int height() const override { return height_; }
+  Result<void> start() override { return ok(); }
+  Result<SourceStatus> next(FrameSlot& slot) override {
+    if (produced_ >= frames_) {
+      return SourceStatus::EndOfStream;
+    }
+    if (requested_us_ > 0.0) {
+      exposure_us_ = requested_us_;
+    }
+    const double v = std::min(255.0, 255.0 * std::pow(radiance_ * exposure_us_ * 1e-4, gamma_));
+    const auto level = static_cast<std::uint8_t>(std::lround(v));
+    std::memset(slot.raw.data(), level, slot.raw.pixelCount());
+    slot.meta.sequence = produced_;
+    slot.meta.t_sensor_ns = static_cast<std::int64_t>(produced_) * 33'333'333;
+    slot.meta.exposure_us = static_cast<float>(exposure_us_);
+    exposures_[produced_] = exposure_us_;
+    ++produced_;
+    return SourceStatus::Frame;
+  }
+  void stop() override {}
+  [[nodiscard]] bool controlsExposure() const override { return true; }
+  void requestExposure(double exposure_us) override {
+    requested_us_ = exposure_us;
+    ++requests_;
+  }
+
+  [[nodiscard]] double meanOf(double exposure_us) const {
+    return std::min(255.0, 255.0 * std::pow(radiance_ * exposure_us * 1e-4, gamma_));
+  }
+  [[nodiscard]] const std::vector<double>& exposures() const { return exposures_; }
+  [[nodiscard]] std::uint64_t requests() const { return requests_; }
+
+ private:
+  int width_;
+  int height_;
+  std::uint64_t frames_;
+  double gamma_;
+  double radiance_;
+  double exposure_us_;
+  double requested_us_ = 0.0;
+  std::uint64_t produced_ = 0;
+  std::uint64_t requests_ = 0;
+  std::vector<double> exposures_;  // the exposure of each frame delivered
+};
+
 class FakeDataset final : public io::Dataset {
  public:
   FakeDataset(int width, int height, std::size_t frames, std::int64_t period_ns = 33'000'000) {

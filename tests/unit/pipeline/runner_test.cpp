@@ -1,9 +1,13 @@
 // Runner: sync and threaded runs, drain accounting, stage results, source errors, SIGTERM.
 #include "pipeline/runner.h"
 
+#include <algorithm>
+#include <array>
 #include <atomic>
+#include <cmath>
 #include <csignal>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -281,6 +285,50 @@ TEST(Runner, HeartbeatsStopForAThreadStuckInACallAndMoveOtherwise) {
   (*runner)->requestStop();
   const RunStats st = (*runner)->join();
   expectDrained(st, **pool);
+}
+
+// lumaslam's exposure control on the source thread: a camera that takes an exposure per frame
+// is asked once per frame, its picture settles at the target mean, and while the calibration
+// wants the sweep the exposures span its octaves; threaded and sync the same.
+TEST(Runner, ExposureControlAsksTheCameraEveryFrameAndSweepsWhileWanted) {
+  for (const bool sync : {true, false}) {
+    constexpr std::uint64_t kFrames = 480;
+    constexpr double kGamma = 0.5;
+    const double radiance = std::pow(100.0 / 255.0, 1.0 / kGamma) / 0.4;  // target at 4 ms
+    testing::ModelCameraSource cam(32, 24, kFrames, kGamma, radiance, 1000.0);
+    auto pool = FramePool::create({Runner::minPoolSlots(4, 1), 32, 24, 2});
+    ASSERT_TRUE(pool);
+    CheckStage stage;
+    std::array<Stage*, 1> stages{&stage};
+    ExposureControlConfig ec;
+    ec.target_mean = 100.0;
+    ec.fps = 30.0;
+    ec.sweep_period_s = 4.0;  // smooth, 120 frames
+    ec.sweep_steps = 0;
+    ExposureControl control(ec, 1000.0);
+    std::atomic<std::uint64_t> asked{0};
+    RunnerConfig rc;
+    rc.stop_on_signal = false;
+    rc.overflow = OverflowPolicy::WaitForSpace;
+    rc.exposure_control = &control;
+    // The sweep for the first 240 frames (two periods), then not: "validated".
+    rc.sweep_wanted = [&asked] { return asked.fetch_add(1) < 240; };
+    auto runner = Runner::create(**pool, cam, stages, rc);
+    ASSERT_TRUE(runner);
+    auto st = sync ? (*runner)->runSync() : (*runner)->run();
+    ASSERT_TRUE(st);
+    EXPECT_EQ(st->frames_in, kFrames);
+    EXPECT_EQ(cam.requests(), kFrames);
+    const std::vector<double>& e = cam.exposures();
+    // Second period of the sweep: it spans ~3 octaves around the base.
+    const auto p0 = e.begin() + 120;
+    const auto p1 = e.begin() + 240;
+    EXPECT_NEAR(std::log2(*std::max_element(p0, p1) / *std::min_element(p0, p1)), 3.0, 0.35);
+    // After the sweep has run out: the target mean at a steady exposure.
+    EXPECT_NEAR(cam.meanOf(e.back()), 100.0, 3.0);
+    EXPECT_NEAR(std::log2(e[kFrames - 1] / e[kFrames - 30]), 0.0, 0.02);
+    EXPECT_FALSE(control.sweeping());
+  }
 }
 
 }  // namespace
