@@ -131,6 +131,8 @@ TEST(OnlineCalibrationAccuracy, AutoExposureSequenceAgainstTruth) {
   // Measured 2026-12-24 with the two-term vignette (its samples stop short of the corners):
   // response 4.1 %, vignette 1.2 %, not validated within the 360 frames (with the R^6 term:
   // 4.0 %, 2.4 %; before flat sampling: 5.5 %, 4.75 %; before the LK refinement ~20 %).
+  // 2026-12-25: 5.42 %, 1.12 % (x86-64), near the bound: the whole-range figure is mostly the
+  // extrapolation's variance here (docs/CALIBRATION.md); the bound is not raised for it.
   EXPECT_LE(r.response_pct, 5.5);
   EXPECT_LE(r.vignette_pct, 2.0);
 }
