@@ -51,7 +51,7 @@ double ExposureControl::next(double exposure_us, double mean_grey, bool sweep) {
     return planned_log_s_[static_cast<std::size_t>(r) % kLatencyRing];
   };
   const std::int64_t at = static_cast<std::int64_t>(requests_) - config_.latency_frames;
-  const double observed_log_s = planned(at + 1) - planned(at - 2);
+  const double dz = planned(at + 1) - planned(at - 2);  // the instrument
   if (exposure_us <= 0.0 || !(mean_grey > 0.0)) {
     ++stats_.skipped;
     have_prev_ = false;
@@ -60,10 +60,8 @@ double ExposureControl::next(double exposure_us, double mean_grey, bool sweep) {
     const double log_mu = std::log(std::max(mean_grey, kMinMean));
     const double log_e = std::log(exposure_us);
     if (have_prev_) {
-      const double dz = observed_log_s;
       s_mu_z_ = decay_ * s_mu_z_ + (log_mu - prev_log_mu_) * dz;
       s_e_z_ = decay_ * s_e_z_ + (log_e - prev_log_e_) * dz;
-      s_z_z_ = decay_ * s_z_z_ + dz * dz;
     }
     have_prev_ = true;
     prev_log_mu_ = log_mu;

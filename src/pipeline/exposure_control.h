@@ -54,8 +54,10 @@ struct ExposureControlConfig {
   // exposure, and pairs of very different exposure made worse vignette samples (measured,
   // docs/CALIBRATION.md); the response pairs come from the steps.
   int sweep_steps = 8;
-  double initial_slope = 0.45;       // d ln mu / d ln e before it is measured: a gamma-2.2 camera
-  double slope_prior_weight = 0.02;  // how much sweep (sum of (d ln s)^2) outweighs the prior
+  double initial_slope = 0.45;  // d ln mu / d ln e before it is measured: a gamma-2.2 camera
+  // The prior's weight, in the units of the sums (d ln e * d ln s; the default staircase adds
+  // ~2.5 per period, so one step already outweighs it).
+  double slope_prior_weight = 0.02;
 };
 
 struct ExposureControlStats {
@@ -99,7 +101,6 @@ class ExposureControl {
   double decay_ = 0.0;
   double s_mu_z_ = 0.0;
   double s_e_z_ = 0.0;
-  double s_z_z_ = 0.0;
   bool have_prev_ = false;
   double prev_log_mu_ = 0.0;
   double prev_log_e_ = 0.0;
