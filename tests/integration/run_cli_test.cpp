@@ -205,12 +205,16 @@ TEST_F(RunCli, BadSimSourceIsUsageError) {
   EXPECT_THAT(o.err, HasSubstr("nosuch"));
 }
 
+// Long (two 210-frame renders at 640x480 with the calibration): named *Accuracy so that the
+// sanitizer runs skip it (CMakePresets.json), where it took 310 s and starved the watchdog test.
+class RunCliAccuracy : public RunCli {};
+
 // The simulator as a live camera under lumaslam's exposure control: while the inline
 // calibration estimates, every frame is rendered with the exposure the control asked for, the
 // sweep spans its 3 octaves, and the truth of the rendered frames is written beside the outputs.
 // With the camera's own exposure (the default) the same preset stays within its auto-exposure's
 // narrow band.
-TEST_F(RunCli, SimSourceUnderExposureControlSweepsWhileCalibrating) {
+TEST_F(RunCliAccuracy, SimSourceUnderExposureControlSweepsWhileCalibrating) {
   const auto span_octaves = [](const fs::path& times) {
     std::ifstream in(times);
     double lo = 1e9;
