@@ -52,9 +52,7 @@ Result<SimSourceSpec> parseSimSourceSpec(const std::string& text) {
 SimSource::SimSource(std::unique_ptr<sim::Simulator> sim, bool external)
     : sim_(std::move(sim)), external_(external) {
   const auto n = static_cast<std::size_t>(sim_->config().frames);
-  truth_.reserve(n);
-  times_s_.reserve(n);
-  exposures_ms_.reserve(n);
+  rendered_.reserve(n);
 }
 
 Result<std::unique_ptr<SimSource>> SimSource::create(const SimSourceSpec& spec,
@@ -89,13 +87,7 @@ Result<pipeline::SourceStatus> SimSource::next(pipeline::FrameSlot& slot) {
   slot.meta.t_sensor_ns = static_cast<std::int64_t>(std::llround(info.t_s * 1e9));
   slot.meta.exposure_us = static_cast<float>(info.exposure_ms * 1000.0);
   slot.meta.analogue_gain = static_cast<float>(sim_->config().sensor.gain);
-  io::StampedPose p;
-  p.t_ns = slot.meta.t_sensor_ns;
-  p.q = Eigen::Quaterniond(info.T_world_cam.so3().matrix());
-  p.t = info.T_world_cam.translation();
-  truth_.push_back(p);
-  times_s_.push_back(info.t_s);
-  exposures_ms_.push_back(info.exposure_ms);
+  rendered_.push_back(info);
   return pipeline::SourceStatus::Frame;
 }
 
@@ -115,28 +107,7 @@ Result<void> SimSource::writeTruth(const std::string& dir) const {
   if (ec) {
     return inputError(fmt::format("{}: cannot create ({})", dir, ec.message()));
   }
-  std::string times;
-  for (std::size_t i = 0; i < times_s_.size(); ++i) {
-    times += fmt::format("{:05d} {:.9f} {:.6f}\n", i, times_s_[i], exposures_ms_[i]);
-  }
-  if (auto r = io::writeFileAtomic(dir + "/times.txt", times); !r) {
-    return r;
-  }
-  if (auto r = io::writeTumTrajectory(dir + "/groundtruth.txt", truth_); !r) {
-    return r;
-  }
-  if (auto r = io::writeCameraFile(dir + "/camera.txt", sim_->cameraSpec()); !r) {
-    return r;
-  }
-  if (auto r = io::writePcalib(dir + "/pcalib.txt", sim_->response().pcalib()); !r) {
-    return r;
-  }
-  if (auto r = io::writeVignette(dir + "/vignette.png", sim_->sensor().vignette().view()); !r) {
-    return r;
-  }
-  nlohmann::json truth = sim_->truth();
-  truth["frames_rendered"] = times_s_.size();
-  return io::writeFileAtomic(dir + "/truth.json", truth.dump(2) + "\n");
+  return sim::writeTruthFiles(*sim_, rendered_, dir, {{"frames_rendered", rendered_.size()}});
 }
 
 }  // namespace lumaslam::app

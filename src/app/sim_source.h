@@ -65,9 +65,7 @@ class SimSource final : public pipeline::FrameSource {
   std::unique_ptr<sim::Simulator> sim_;
   bool external_ = false;
   double requested_us_ = 0.0;
-  io::Trajectory truth_;
-  std::vector<double> times_s_;
-  std::vector<double> exposures_ms_;
+  std::vector<sim::FrameInfo> rendered_;  // reserved for the sequence's frames
 };
 
 }  // namespace lumaslam::app

@@ -337,6 +337,39 @@ nlohmann::json Simulator::truth() const {
   return j;
 }
 
+Result<void> writeTruthFiles(const Simulator& s, const std::vector<FrameInfo>& frames,
+                             const std::string& dir, const nlohmann::json& extra) {
+  std::string times;
+  io::Trajectory gt;
+  gt.reserve(frames.size());
+  for (const FrameInfo& info : frames) {
+    times += fmt::format("{:05d} {:.9f} {:.6f}\n", info.index, info.t_s, info.exposure_ms);
+    io::StampedPose p;
+    p.t_ns = static_cast<std::int64_t>(std::llround(info.t_s * 1e9));
+    p.q = Eigen::Quaterniond(info.T_world_cam.so3().matrix());
+    p.t = info.T_world_cam.translation();
+    gt.push_back(p);
+  }
+  if (auto r = io::writeFileAtomic(dir + "/times.txt", times); !r) {
+    return r;
+  }
+  if (auto r = io::writeTumTrajectory(dir + "/groundtruth.txt", gt); !r) {
+    return r;
+  }
+  if (auto r = io::writeCameraFile(dir + "/camera.txt", s.cameraSpec()); !r) {
+    return r;
+  }
+  if (auto r = io::writePcalib(dir + "/pcalib.txt", s.response().pcalib()); !r) {
+    return r;
+  }
+  if (auto r = io::writeVignette(dir + "/vignette.png", s.sensor().vignette().view()); !r) {
+    return r;
+  }
+  nlohmann::json truth = s.truth();
+  truth.update(extra);
+  return io::writeFileAtomic(dir + "/truth.json", truth.dump(2) + "\n");
+}
+
 Result<WriteSummary> writeSequence(const SimConfig& config, const std::string& out_dir,
                                    const WriteOptions& options) {
   using Clock = std::chrono::steady_clock;
@@ -377,8 +410,8 @@ Result<WriteSummary> writeSequence(const SimConfig& config, const std::string& o
   WriteSummary summary;
   summary.response_source = s.responseSource();
 
-  io::Trajectory gt;
-  std::string times;
+  std::vector<FrameInfo> frames;
+  frames.reserve(static_cast<std::size_t>(std::max(config.frames, 0)));
   ImageU8 frame;
   std::vector<std::uint8_t> png;
   const std::vector<int> png_params = {cv::IMWRITE_PNG_COMPRESSION, 1, cv::IMWRITE_PNG_STRATEGY,
@@ -411,12 +444,7 @@ Result<WriteSummary> writeSequence(const SimConfig& config, const std::string& o
     }
     render_s += std::chrono::duration<double>(t1 - t0).count();
     encode_s += std::chrono::duration<double>(Clock::now() - t1).count();
-    times += fmt::format("{:05d} {:.9f} {:.6f}\n", i, info.t_s, info.exposure_ms);
-    io::StampedPose p;
-    p.t_ns = static_cast<std::int64_t>(std::llround(info.t_s * 1e9));
-    p.q = Eigen::Quaterniond(info.T_world_cam.so3().matrix());
-    p.t = info.T_world_cam.translation();
-    gt.push_back(p);
+    frames.push_back(info);
     if (!options.contact_sheet.empty() &&
         std::find(sheet_frames.begin(), sheet_frames.end(), i) != sheet_frames.end()) {
       cv::Mat small;
@@ -433,29 +461,14 @@ Result<WriteSummary> writeSequence(const SimConfig& config, const std::string& o
     }
   }
 
-  const std::string dir = stage.string();
-  if (auto r = io::writeFileAtomic(dir + "/times.txt", times); !r) {
-    return tl::unexpected(r.error());
-  }
-  if (auto r = io::writeTumTrajectory(dir + "/groundtruth.txt", gt); !r) {
-    return tl::unexpected(r.error());
-  }
-  if (auto r = io::writeCameraFile(dir + "/camera.txt", s.cameraSpec()); !r) {
-    return tl::unexpected(r.error());
-  }
-  if (auto r = io::writePcalib(dir + "/pcalib.txt", s.response().pcalib()); !r) {
-    return tl::unexpected(r.error());
-  }
-  if (auto r = io::writeVignette(dir + "/vignette.png", s.sensor().vignette().view()); !r) {
-    return tl::unexpected(r.error());
-  }
-  nlohmann::json truth = s.truth();
   summary.frames = n;
   summary.render_s = render_s;
   summary.encode_s = encode_s;
-  truth["timing"] = {
-      {"render_s", render_s}, {"encode_s", encode_s}, {"render_fps", n / std::max(render_s, 1e-9)}};
-  if (auto r = io::writeFileAtomic(dir + "/truth.json", truth.dump(2) + "\n"); !r) {
+  const nlohmann::json timing = {{"timing",
+                                  {{"render_s", render_s},
+                                   {"encode_s", encode_s},
+                                   {"render_fps", n / std::max(render_s, 1e-9)}}}};
+  if (auto r = writeTruthFiles(s, frames, stage.string(), timing); !r) {
     return tl::unexpected(r.error());
   }
 

@@ -135,4 +135,11 @@ struct WriteSummary {
 Result<WriteSummary> writeSequence(const SimConfig& config, const std::string& out_dir,
                                    const WriteOptions& options);
 
+// The truth of the frames `s` rendered, into the existing folder `dir`, each file atomically:
+// times.txt (id, time, exposure), groundtruth.txt, camera.txt, pcalib.txt, vignette.png and
+// truth.json (s.truth() with the keys of `extra` added). writeSequence() writes its folder with
+// it; the sim source (`--source sim:`) writes the frames it rendered for the pipeline.
+Result<void> writeTruthFiles(const Simulator& s, const std::vector<FrameInfo>& frames,
+                             const std::string& dir, const nlohmann::json& extra);
+
 }  // namespace lumaslam::sim
