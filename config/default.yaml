@@ -53,6 +53,8 @@ photometric:
                           # else any (docs/CALIBRATION.md, "lumaslam's exposure control")
   vignette_weighting: noise  # noise: each sample by its expected noise (g'(M)); uniform: all
                           # as relative errors
+  vignette_refine: similarity  # a vignette pair's windows are aligned by a similarity (shift,
+                          # scale, rotation: the feature may have been approached) or a shift
   response_store: coverage  # when its 48 frame pairs are full, a new response pair replaces
                           # the one whose grey levels the others cover best (coverage) or the
                           # oldest (fifo)

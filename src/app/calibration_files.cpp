@@ -49,6 +49,7 @@ pipeline::InlineCalibrationConfig inlineCalibrationConfig(const AppConfig& cfg, 
   }
   c.vignette_max_log_ratio = max_ratio > 0.0 ? std::log(max_ratio) : 0.0;
   c.vignette.weight_by_noise = a.vignette_weight_by_noise;
+  c.vignette_refine_similarity = a.vignette_refine_similarity;
   c.response_store_by_coverage = a.response_store_by_coverage;
   c.validation.window = std::max<std::size_t>(2 * c.validation.required_consecutive, 30);
   c.validation.failure_median = a.failure_median;

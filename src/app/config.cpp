@@ -320,6 +320,8 @@ Result<AppConfig> parseConfig(const std::string& yaml_text, const std::string& s
     s.autoZeroOrReal("vignette_max_ratio", 1.0, 1000.0, &c.vignette_max_ratio);
     s.choice<bool>("vignette_weighting", {{"noise", true}, {"uniform", false}},
                    &c.vignette_weight_by_noise);
+    s.choice<bool>("vignette_refine", {{"similarity", true}, {"shift", false}},
+                   &c.vignette_refine_similarity);
     s.choice<bool>("response_store", {{"coverage", true}, {"fifo", false}},
                    &c.response_store_by_coverage);
     s.real("failure_median", 1e-4, 1.0, &c.failure_median);

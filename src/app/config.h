@@ -68,6 +68,7 @@ struct AppConfig {
     // control (its sweep makes such pairs), else any.
     double vignette_max_ratio = -1.0;
     bool vignette_weight_by_noise = true;    // vignette_weighting: noise | uniform
+    bool vignette_refine_similarity = true;  // vignette_refine: similarity | shift
     bool response_store_by_coverage = true;  // response_store: coverage | fifo
     double failure_median = 0.03;            // median error over the window that re-opens it
     int history_frames = 36;                 // frames kept (raw image + tracks each)

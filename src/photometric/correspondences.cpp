@@ -38,6 +38,24 @@ float bilinear(ImageView<const std::uint8_t> img, float x, float y) {
   return top + wy * (bottom - top);
 }
 
+// Where frame 1's offset (dx, dy) from its keypoint lands in frame 2: x2 + A (dx, dy). A is the
+// identity unless the refinement fits a similarity (refine_similarity).
+struct Frame2Warp {
+  float x = 0.0F;
+  float y = 0.0F;
+  float a11 = 1.0F;
+  float a12 = 0.0F;
+  float a21 = 0.0F;
+  float a22 = 1.0F;
+
+  [[nodiscard]] float u(float dx, float dy) const { return x + (a11 * dx + a12 * dy); }
+  [[nodiscard]] float v(float dx, float dy) const { return y + (a21 * dx + a22 * dy); }
+  // How far (in pixels per pixel of frame 1) the window reaches in frame 2.
+  [[nodiscard]] float reach() const {
+    return std::max(std::abs(a11) + std::abs(a12), std::abs(a21) + std::abs(a22));
+  }
+};
+
 // Any pixel of the patch's bilinear support black or saturated.
 bool clipped(ImageView<const std::uint8_t> img, float x, float y, int r, int lo, int hi) {
   const int x0 = static_cast<int>(x) - r;
@@ -53,45 +71,62 @@ bool clipped(ImageView<const std::uint8_t> img, float x, float y, int r, int lo,
   return false;
 }
 
-// Lucas-Kanade refinement of (x2, y2): minimises sum (a T(u) + b - I2(x2 + u))^2 over the
-// window u in [-R, R]^2, T the frame-1 patch at (x1, y1). False when it leaves the image, does not
-// converge, moves too far or keeps a large residual.
-bool refinePosition(ImageView<const std::uint8_t> img1, ImageView<const std::uint8_t> img2,
-                    float x1, float y1, float& x2, float& y2, const CorrespondenceOptions& o,
-                    int margin) {
+// Lucas-Kanade refinement of frame 2's window: minimises sum (a T(u) + b - I2(w(u)))^2 over
+// u in [-R, R]^2, T the frame-1 patch at (x1, y1), w(u) = x2 + u (a shift) or, with
+// Similarity, x2 + A u with A = [[1 + p, -q], [q, 1 + p]] (scale and rotation about the
+// keypoint: a feature that moves far radially between two frames ~1 s apart often also changes
+// scale, as the camera approached it, and a window matched by a shift alone then pairs pixels
+// that are not the same point away from its centre). False when it leaves the image, does not
+// converge, moves too far, keeps a large residual, or (Similarity) scales beyond [1/2, 2].
+template <bool Similarity>
+bool refineWindow(ImageView<const std::uint8_t> img1, ImageView<const std::uint8_t> img2, float x1,
+                  float y1, Frame2Warp& w, const CorrespondenceOptions& o, int margin) {
+  constexpr int kParams = Similarity ? 6 : 4;  // shift x, shift y, [p, q,] a, b
+  using Mat = Eigen::Matrix<double, kParams, kParams>;
+  using Vec = Eigen::Matrix<double, kParams, 1>;
+  constexpr double kMaxScale = 2.0;
   const int rr = std::max(o.refine_radius, 1);
-  const float x2_0 = x2;
-  const float y2_0 = y2;
+  const float x2_0 = w.x;
+  const float y2_0 = w.y;
+  double p = 0.0;
+  double q = 0.0;
   double a = 1.0;
   double b = 0.0;
   double rms = 0.0;
-  const auto inside = [&](float x, float y) {
-    const auto lim = static_cast<float>(rr + margin + 1);
+  const auto inside = [&](float x, float y, double reach) {
+    const auto lim = Similarity ? static_cast<float>(rr * reach + margin + 2)
+                                : static_cast<float>(rr + margin + 1);
     return x - lim >= 0.0F && y - lim >= 0.0F && x + lim < static_cast<float>(img2.width() - 1) &&
            y + lim < static_cast<float>(img2.height() - 1);
   };
-  if (!inside(x1, y1) || !inside(x2, y2)) {
+  if (!inside(x1, y1, 1.0) || !inside(w.x, w.y, kMaxScale)) {
     return false;
   }
   for (int it = 0; it < std::max(o.refine_iterations, 1); ++it) {
-    Eigen::Matrix4d H = Eigen::Matrix4d::Zero();
-    Eigen::Vector4d g = Eigen::Vector4d::Zero();
+    Mat H = Mat::Zero();
+    Vec g = Vec::Zero();
     double ss = 0.0;
+    const auto c = static_cast<float>(1.0 + p);
+    const auto sn = static_cast<float>(q);
     for (int dy = -rr; dy <= rr; ++dy) {
       for (int dx = -rr; dx <= rr; ++dx) {
         const auto fx = static_cast<float>(dx);
         const auto fy = static_cast<float>(dy);
         const double t = static_cast<double>(bilinear(img1, x1 + fx, y1 + fy));
-        const float px = x2 + fx;
-        const float py = y2 + fy;
+        const float px = Similarity ? w.x + (c * fx - sn * fy) : w.x + fx;
+        const float py = Similarity ? w.y + (sn * fx + c * fy) : w.y + fy;
         const double i2 = static_cast<double>(bilinear(img2, px, py));
         const double gx = 0.5 * static_cast<double>(bilinear(img2, px + 1.0F, py) -
                                                     bilinear(img2, px - 1.0F, py));
         const double gy = 0.5 * static_cast<double>(bilinear(img2, px, py + 1.0F) -
                                                     bilinear(img2, px, py - 1.0F));
         const double r = a * t + b - i2;
-        // d r / d(shift x, shift y, a, b)
-        const Eigen::Vector4d j(-gx, -gy, t, 1.0);
+        Vec j;  // d r / d(parameters)
+        if constexpr (Similarity) {
+          j << -gx, -gy, -(gx * dx + gy * dy), -(gy * dx - gx * dy), t, 1.0;
+        } else {
+          j << -gx, -gy, t, 1.0;
+        }
         H.noalias() += j * j.transpose();
         g.noalias() += j * r;
         ss += r * r;
@@ -100,22 +135,36 @@ bool refinePosition(ImageView<const std::uint8_t> img1, ImageView<const std::uin
     const auto side = static_cast<double>((2 * rr + 1) * (2 * rr + 1));
     rms = std::sqrt(ss / side);
     H.diagonal().array() += 1e-6;
-    const Eigen::Vector4d step = H.ldlt().solve(-g);
+    const Vec step = H.ldlt().solve(-g);
     if (!step.allFinite()) {
       return false;
     }
-    x2 += static_cast<float>(step[0]);
-    y2 += static_cast<float>(step[1]);
-    a += step[2];
-    b += step[3];
-    if (!inside(x2, y2) ||
-        std::hypot(x2 - x2_0, y2 - y2_0) > static_cast<float>(o.refine_max_shift)) {
+    w.x += static_cast<float>(step[0]);
+    w.y += static_cast<float>(step[1]);
+    double moved = std::abs(step[0]) + std::abs(step[1]);
+    if constexpr (Similarity) {
+      p += step[2];
+      q += step[3];
+      moved += rr * (std::abs(step[2]) + std::abs(step[3]));  // in pixels at the window's edge
+      const double scale = std::hypot(1.0 + p, q);
+      if (!(scale >= 1.0 / kMaxScale && scale <= kMaxScale)) {
+        return false;
+      }
+    }
+    a += step[kParams - 2];
+    b += step[kParams - 1];
+    if (!inside(w.x, w.y, kMaxScale) ||
+        std::hypot(w.x - x2_0, w.y - y2_0) > static_cast<float>(o.refine_max_shift)) {
       return false;
     }
-    if (std::abs(step[0]) + std::abs(step[1]) < 1e-3) {
+    if (moved < 1e-3) {
       break;
     }
   }
+  w.a11 = static_cast<float>(1.0 + p);
+  w.a12 = static_cast<float>(-q);
+  w.a21 = static_cast<float>(q);
+  w.a22 = static_cast<float>(1.0 + p);
   return rms <= o.refine_max_residual;
 }
 
@@ -141,11 +190,14 @@ bool supportClipped(ImageView<const std::uint8_t> img, float x, float y, int lo,
 
 // The sample at offset (dx, dy) from both keypoints (bilinear values, radii).
 PixelPair sampleAt(ImageView<const std::uint8_t> img1, ImageView<const std::uint8_t> img2,
-                   const KeypointMatch& m, int dx, int dy, const RadiusMap& radius) {
-  const float x1 = m.x1 + static_cast<float>(dx);
-  const float y1 = m.y1 + static_cast<float>(dy);
-  const float x2 = m.x2 + static_cast<float>(dx);
-  const float y2 = m.y2 + static_cast<float>(dy);
+                   const KeypointMatch& m, const Frame2Warp& w, int dx, int dy,
+                   const RadiusMap& radius) {
+  const auto fx = static_cast<float>(dx);
+  const auto fy = static_cast<float>(dy);
+  const float x1 = m.x1 + fx;
+  const float y1 = m.y1 + fy;
+  const float x2 = w.u(fx, fy);
+  const float y2 = w.v(fx, fy);
   return PixelPair{bilinear(img1, x1, y1), bilinear(img2, x2, y2),
                    static_cast<float>(radius(x1, y1)), static_cast<float>(radius(x2, y2))};
 }
@@ -155,8 +207,9 @@ PixelPair sampleAt(ImageView<const std::uint8_t> img1, ImageView<const std::uint
 // fewer than flat_min_samples qualify (or, averaging, lie in the median's region). The caller
 // checked that the window plus its gradient and bilinear support is inside both images.
 std::size_t sampleFlat(ImageView<const std::uint8_t> img1, ImageView<const std::uint8_t> img2,
-                       const KeypointMatch& m, int window, const CorrespondenceOptions& o,
-                       const RadiusMap& radius, std::array<PixelPair, kMaxSamples>& out) {
+                       const KeypointMatch& m, const Frame2Warp& w, int window,
+                       const CorrespondenceOptions& o, const RadiusMap& radius,
+                       std::array<PixelPair, kMaxSamples>& out) {
   struct Candidate {
     float grad2;
     std::int16_t dx;
@@ -167,10 +220,12 @@ std::size_t sampleFlat(ImageView<const std::uint8_t> img1, ImageView<const std::
   const auto limit = static_cast<float>(o.flat_max_gradient * o.flat_max_gradient);
   for (int dy = -window; dy <= window; ++dy) {
     for (int dx = -window; dx <= window; ++dx) {
-      const float x1 = m.x1 + static_cast<float>(dx);
-      const float y1 = m.y1 + static_cast<float>(dy);
-      const float x2 = m.x2 + static_cast<float>(dx);
-      const float y2 = m.y2 + static_cast<float>(dy);
+      const auto fx = static_cast<float>(dx);
+      const auto fy = static_cast<float>(dy);
+      const float x1 = m.x1 + fx;
+      const float y1 = m.y1 + fy;
+      const float x2 = w.u(fx, fy);
+      const float y2 = w.v(fx, fy);
       const float g = std::max(gradient2(img1, x1, y1), gradient2(img2, x2, y2));
       if (g > limit || supportClipped(img1, x1, y1, o.black_level, o.saturation_level) ||
           supportClipped(img2, x2, y2, o.black_level, o.saturation_level)) {
@@ -191,7 +246,7 @@ std::size_t sampleFlat(ImageView<const std::uint8_t> img1, ImageView<const std::
     return 0;
   }
   for (std::size_t j = 0; j < keep; ++j) {
-    out[j] = sampleAt(img1, img2, m, cand[j].dx, cand[j].dy, radius);
+    out[j] = sampleAt(img1, img2, m, w, cand[j].dx, cand[j].dy, radius);
   }
   if (!o.flat_average) {
     return keep;
@@ -400,18 +455,27 @@ CorrespondenceStats filterCorrespondences(std::span<const KeypointMatch> matches
       ++stats.black_or_saturated;
       continue;
     }
-    if (options.refine && !refinePosition(image1, image2, m.x1, m.y1, m.x2, m.y2, options, r)) {
-      ++stats.refine_failures;
-      continue;
+    Frame2Warp warp{m.x2, m.y2};
+    if (options.refine) {
+      const bool refined = options.refine_similarity
+                               ? refineWindow<true>(image1, image2, m.x1, m.y1, warp, options, r)
+                               : refineWindow<false>(image1, image2, m.x1, m.y1, warp, options, r);
+      if (!refined) {
+        ++stats.refine_failures;
+        continue;
+      }
+      m.x2 = warp.x;
+      m.y2 = warp.y;
     }
     std::size_t count = 0;
     if (flat) {
+      const int reach2 = static_cast<int>(std::ceil(static_cast<float>(window) * warp.reach()));
       if (!patchInside(m.x1, m.y1, window + 2, image1) ||
-          !patchInside(m.x2, m.y2, window + 2, image2)) {
+          !patchInside(m.x2, m.y2, std::max(window, reach2) + 2, image2)) {
         ++stats.border;
         continue;
       }
-      count = sampleFlat(image1, image2, m, window, options, radius, buffer);
+      count = sampleFlat(image1, image2, m, warp, window, options, radius, buffer);
       if (count == 0) {
         ++stats.not_flat;
         continue;
@@ -424,7 +488,7 @@ CorrespondenceStats filterCorrespondences(std::span<const KeypointMatch> matches
       }
       for (int dy = -r; dy <= r; ++dy) {
         for (int dx = -r; dx <= r; ++dx) {
-          buffer[count++] = sampleAt(image1, image2, m, dx, dy, radius);
+          buffer[count++] = sampleAt(image1, image2, m, warp, dx, dy, radius);
         }
       }
     }

@@ -82,6 +82,9 @@ struct CorrespondenceOptions {
   int refine_iterations = 10;
   double refine_max_shift = 3.0;
   double refine_max_residual = 4.0;
+  // Refine a similarity (shift, scale, rotation about the keypoint) instead of a shift, and
+  // sample frame 2 through it: a feature the camera approached is magnified in frame 2.
+  bool refine_similarity = false;
 };
 
 // Counts per outcome; input == accepted + the rejections (refine_failures included).

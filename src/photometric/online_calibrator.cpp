@@ -150,12 +150,13 @@ std::size_t OnlineCalibrator::matchTracks(const HistoryEntry& a, const HistoryEn
 }
 
 std::size_t OnlineCalibrator::filterInto(const HistoryEntry& a, const HistoryEntry& b, double k,
-                                         std::span<PixelPair> out, bool refine) {
+                                         std::span<PixelPair> out, bool refine, bool similarity) {
   if (matchTracks(a, b) < static_cast<std::size_t>(config_.min_pair_matches)) {
     return 0;
   }
   CorrespondenceOptions co = config_.correspondences;
   co.refine = co.refine && refine;
+  co.refine_similarity = co.refine_similarity || similarity;
   const CorrespondenceStats s = filterCorrespondences(matches_, a.frame.raw.view(),
                                                       b.frame.raw.view(), k, out, co, &corr_ws_);
   stats_.correspondences += s;
@@ -175,7 +176,8 @@ bool OnlineCalibrator::addPairSet(const HistoryEntry& a, const HistoryEntry& b, 
   // A full store's slot still holds a set: filter beside it, so that a pair rejected after
   // writing some samples leaves that set intact.
   const std::span<PixelPair> target = full ? std::span<PixelPair>(scratch_pairs_) : region;
-  const std::size_t n = filterInto(a, b, k, target);
+  const bool similarity = config_.vignette_refine_similarity && &store == &vignette_store_;
+  const std::size_t n = filterInto(a, b, k, target, true, similarity);
   if (n == 0) {
     return false;
   }
@@ -429,7 +431,8 @@ CalibratorUpdate OnlineCalibrator::process(const CalibrationFrame& frame) {
     const HistoryEntry* partner = back > 0 ? entryBack(back) : prev;
     const double k = partner != nullptr ? ratioOf(cur.frame, partner->frame) : kNaN;
     if (std::isfinite(k)) {
-      const std::size_t n = filterInto(cur, *partner, k, scratch_pairs_);
+      const std::size_t n = filterInto(cur, *partner, k, scratch_pairs_, true,
+                                       back > 0 && config_.vignette_refine_similarity);
       if (n > 0) {
         PairSet set;
         set.frame1 = cur.frame.sequence;

@@ -130,6 +130,10 @@ struct CalibratorConfig {
   // The per-frame exposure ratio (exposures.txt) from refined correspondences. Off: measured
   // on autoexp, the refined consecutive-frame ratios drift when chained (cause not found yet).
   bool refine_exposure_pairs = false;
+  // The vignette pairs (and the validation pair, the same partner) refine a similarity instead
+  // of a shift (CorrespondenceOptions::refine_similarity): ~1 s apart with large radial motion,
+  // a feature is often magnified. The response pairs, a few frames apart, keep the shift.
+  bool vignette_refine_similarity = true;
 };
 
 enum class CalibrationState {
@@ -249,7 +253,7 @@ class OnlineCalibrator {
   // too few samples survive.
   bool addPairSet(const HistoryEntry& a, const HistoryEntry& b, double k, SampleStore& store);
   std::size_t filterInto(const HistoryEntry& a, const HistoryEntry& b, double k,
-                         std::span<PixelPair> out, bool refine = true);
+                         std::span<PixelPair> out, bool refine = true, bool similarity = false);
   // Exposure ratio of a frame pair estimated from its samples with the current model (NaN: none).
   double pairRatio(std::span<const PixelPair> px);
   // Frames back of the vignette / validation partner of cur (0: none).

@@ -130,18 +130,22 @@ TEST(Config, PoolMustHoldFullRings) {
 TEST(Config, ValidationMissesMustLeaveGoodPairsAndWeightingIsAChoice) {
   auto cfg = parseConfig(
       "photometric:\n  validation_pairs: 10\n  validation_misses: 3\n  vignette_pairs: 60\n"
-      "  vignette_weighting: uniform\n",
+      "  vignette_weighting: uniform\n  vignette_refine: shift\n",
       "user.yaml", defaults());
   ASSERT_TRUE(cfg) << cfg.error().message;
   EXPECT_EQ(cfg->calibration.validation_misses, 3);
   EXPECT_EQ(cfg->calibration.vignette_pairs, 60);
   EXPECT_FALSE(cfg->calibration.vignette_weight_by_noise);
   EXPECT_TRUE(defaults().calibration.vignette_weight_by_noise);
+  EXPECT_FALSE(cfg->calibration.vignette_refine_similarity);
+  EXPECT_TRUE(defaults().calibration.vignette_refine_similarity);
   EXPECT_THAT(errorOf("photometric:\n  validation_pairs: 10\n  validation_misses: 10\n"),
               HasSubstr("'photometric.validation_misses': expected less than "
                         "photometric.validation_pairs (10), got 10"));
   EXPECT_THAT(errorOf("photometric:\n  vignette_weighting: median\n"),
               HasSubstr("'noise', 'uniform'"));
+  EXPECT_THAT(errorOf("photometric:\n  vignette_refine: affine\n"),
+              HasSubstr("'similarity', 'shift'"));
 }
 
 TEST(Config, ResponseStoreIsAChoice) {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 
 #include <gtest/gtest.h>
 
@@ -179,6 +180,79 @@ TEST(Correspondences, FlatSamplesAreInsensitiveToAPositionError) {
   EXPECT_LT(mean, 0.4 * patch) << "patch " << patch << " flat mean " << mean;
   EXPECT_GT(patch, 1.5) << "the planted position error should show on the patch samples";
   EXPECT_LT(flat, 0.4 * patch) << "patch " << patch << " flat " << flat;
+}
+
+// Frame 2 is frame 1 magnified 1.2x and turned 3 degrees about the image centre (the camera
+// approached the scene and rolled), with the exposure ratio kRatio. A window matched by a shift
+// pairs pixels away from the keypoint with other scene points; matched by a similarity it pairs
+// the same points.
+TEST(Correspondences, SimilarityRefinementPairsTheSamePointsUnderMagnification) {
+  constexpr double kScale = 1.2;
+  const double theta = 3.0 * std::numbers::pi / 180.0;
+  const double cx = 0.5 * (kW - 1);
+  const double cy = 0.5 * (kH - 1);
+  const Response response = Response::builtin();
+  ImageU8 image1(kW, kH);
+  ImageU8 image2(kW, kH);
+  const auto to2 = [&](double x, double y, double& u, double& v) {
+    u = cx + kScale * (std::cos(theta) * (x - cx) - std::sin(theta) * (y - cy));
+    v = cy + kScale * (std::sin(theta) * (x - cx) + std::cos(theta) * (y - cy));
+  };
+  for (int y = 0; y < kH; ++y) {
+    for (int x = 0; x < kW; ++x) {
+      // Frame 2's pixel (x, y) sees frame 1's point to2^-1(x, y).
+      const double dx = (x - cx) / kScale;
+      const double dy = (y - cy) / kScale;
+      const double x1 = cx + std::cos(theta) * dx + std::sin(theta) * dy;
+      const double y1 = cy - std::sin(theta) * dx + std::cos(theta) * dy;
+      image1.view()(x, y) = static_cast<std::uint8_t>(
+          std::lround(response.forward(static_cast<float>(kRatio * radiance(x, y)))));
+      image2.view()(x, y) = static_cast<std::uint8_t>(
+          std::lround(response.forward(static_cast<float>(radiance(x1, y1)))));
+    }
+  }
+  std::vector<KeypointMatch> matches;
+  for (int y = 30; y < kH - 30; y += 10) {
+    for (int x = 40; x < kW - 40; x += 10) {
+      double u = 0.0;
+      double v = 0.0;
+      to2(x + 0.37, y + 0.61, u, v);
+      if (u < 20.0 || v < 20.0 || u > kW - 21.0 || v > kH - 21.0) {
+        continue;
+      }
+      // The tracker's position, a few tenths of a pixel off.
+      matches.push_back({static_cast<float>(x) + 0.37F, static_cast<float>(y) + 0.61F,
+                         static_cast<float>(u) + 0.3F, static_cast<float>(v) - 0.2F});
+    }
+  }
+  const auto run = [&](bool similarity, std::size_t& accepted) {
+    CorrespondenceOptions opt;
+    opt.refine_similarity = similarity;
+    opt.sigma_factor = 10.0;  // the displacement grows with the distance to the centre
+    opt.angle_tolerance_deg = 180.0;
+    std::vector<PixelPair> out(matches.size() * samplesPerMatch(opt));
+    const auto stats =
+        filterCorrespondences(matches, image1.view(), image2.view(), kRatio, out, opt);
+    accepted = stats.accepted;
+    double ss = 0.0;
+    for (std::size_t i = 0; i < stats.pairs_written; ++i) {
+      const double pred = static_cast<double>(
+          response.forward(static_cast<float>(kRatio) * response.inverse(out[i].m2)));
+      ss += (static_cast<double>(out[i].m1) - pred) * (static_cast<double>(out[i].m1) - pred);
+    }
+    return std::sqrt(ss / static_cast<double>(std::max<std::size_t>(stats.pairs_written, 1)));
+  };
+  std::size_t shift_accepted = 0;
+  std::size_t sim_accepted = 0;
+  const double shift = run(false, shift_accepted);
+  const double sim = run(true, sim_accepted);
+  std::printf(
+      "grey RMS vs truth under 1.2x magnification: shift %.2f (%zu matches), similarity "
+      "%.2f (%zu of %zu)\n",
+      shift, shift_accepted, sim, sim_accepted, matches.size());
+  EXPECT_GT(sim_accepted, matches.size() / 2);
+  EXPECT_LT(sim, 0.5 * shift) << "shift " << shift << " similarity " << sim;
+  EXPECT_LT(sim, 1.0);
 }
 
 TEST(Correspondences, OrderContradictingTheExposureRatioIsRejected) {

@@ -132,7 +132,8 @@ TEST(OnlineCalibrationAccuracy, AutoExposureSequenceAgainstTruth) {
   // response 4.1 %, vignette 1.2 %, not validated within the 360 frames (with the R^6 term:
   // 4.0 %, 2.4 %; before flat sampling: 5.5 %, 4.75 %; before the LK refinement ~20 %).
   // 2026-12-25: 5.42 %, 1.12 % (x86-64), near the bound: the whole-range figure is mostly the
-  // extrapolation's variance here (docs/CALIBRATION.md); the bound is not raised for it.
+  // extrapolation's variance here (docs/CALIBRATION.md); the bound is not raised for it. With
+  // the vignette pairs aligned by a similarity: 2.52 %, 0.60 %, validated at 238.
   EXPECT_LE(r.response_pct, 5.5);
   EXPECT_LE(r.vignette_pct, 2.0);
 }
@@ -146,7 +147,8 @@ TEST(OnlineCalibrationAccuracy, ExposureControlSweepCalibratesTheWholeRange) {
   const pipeline::ExposureControlConfig control;
   const E2eResult r = runSequence(1, 360, "autoexp", {}, {}, {}, {}, &control);
   // Measured 2026-12-25: response 0.41 %, vignette 1.56 %, validated at 345 (the vignette bound
-  // is the test above's: at 320x240 its samples are noisier than at 640x480).
+  // is the test above's: at 320x240 its samples are noisier than at 640x480); with the vignette
+  // pairs aligned by a similarity: 0.49 %, 0.66 %, validated at 120.
   EXPECT_TRUE(r.validated);
   EXPECT_LE(r.response_pct, 1.0);
   EXPECT_LE(r.vignette_pct, 2.0);
@@ -156,7 +158,8 @@ TEST(OnlineCalibrationAccuracy, ExposureControlSweepCalibratesTheWholeRange) {
 // exposure is long early and short late, against the most it held: the coverage store (the
 // default) keeps pairs of levels its other pairs do not reach, the first-in-first-out store
 // forgets them once 48 newer, darker pairs have come (docs/CALIBRATION.md, "Which pairs the
-// response store keeps"). Nothing validates in the 240 frames, so the store keeps turning over.
+// response store keeps"). Validation is switched off, so that the store keeps turning over
+// (with it, this sequence validates at frame 91 and re-opens, which empties the stores).
 struct BrightSamples {
   std::size_t most = 0;  // the most the store held at once
   std::size_t last = 0;  // what it holds at the end
@@ -178,7 +181,10 @@ BrightSamples runBright(bool by_coverage) {
   BrightSamples t;
   runSequence(
       1, 240, "autoexp", {},
-      [&](CalibratorConfig& c) { c.response_store_by_coverage = by_coverage; },
+      [&](CalibratorConfig& c) {
+        c.response_store_by_coverage = by_coverage;
+        c.validation.required_consecutive = 1'000'000;
+      },
       [&](const OnlineCalibrator& cal) {
         t.last = brightSamples(cal);
         t.most = std::max(t.most, t.last);

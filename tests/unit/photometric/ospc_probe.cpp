@@ -191,6 +191,16 @@ int main(int argc, char** argv) {
     cc.vignette.weight_by_noise = std::atoi(n) != 0;
   }
   // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_REFINE_SIM")) {
+    // 1: every pair; 2: the vignette and validation pairs only
+    cc.correspondences.refine_similarity = std::atoi(n) == 1;
+    cc.vignette_refine_similarity = std::atoi(n) == 2;
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
+  if (const char* n = std::getenv("PROBE_VIG_MIN")) {
+    cc.vignette.min_value = static_cast<float>(std::atof(n));
+  }
+  // NOLINTNEXTLINE(concurrency-mt-unsafe): read before any thread starts
   if (const char* n = std::getenv("PROBE_MISSES")) {
     cc.validation.allowed_misses = static_cast<std::size_t>(std::atoi(n));
   }
@@ -503,6 +513,59 @@ int main(int argc, char** argv) {
       auto v2 = ph::estimateVignette(sets, truth_g, cc.vignette);
       if (v2) {
         report("vig fit stored, true g", truth_g, v2->model);
+      }
+      for (const float lo : {16.0F, 32.0F, 48.0F}) {
+        ph::VignetteEstimationOptions o = cc.vignette;
+        o.min_value = lo;
+        auto vl = ph::estimateVignette(sets, truth_g, o);
+        char name[64];
+        std::snprintf(name, sizeof name, "vig stored, true g, m >= %.0f", static_cast<double>(lo));
+        if (vl) {
+          report(name, truth_g, vl->model);
+        }
+      }
+      // The stored samples' log residual against the truth (true g, true V), binned by the
+      // radius the point moved from / to and by its level: a bias that depends on the radius is
+      // what a vignette fit turns into a wrong V.
+      {
+        constexpr int kB = 5;
+        std::vector<double> s_r1(kB, 0), n_r1(kB, 0), s_r2(kB, 0), n_r2(kB, 0), s_m(8, 0),
+            n_m(8, 0), s_dr(6, 0), n_dr(6, 0);
+        for (const ph::PairSet& set : sets) {
+          for (const ph::PixelPair& p : set.pairs) {
+            if (p.m1 < 3 || p.m1 > 252 || p.m2 < 3 || p.m2 > 252 || std::abs(p.r1 - p.r2) < 0.05F)
+              continue;
+            const double res = std::log(
+                tg(static_cast<double>(p.m1)) * truth_v(static_cast<double>(p.r2)) /
+                (set.k * tg(static_cast<double>(p.m2)) * truth_v(static_cast<double>(p.r1))));
+            const auto b1 = static_cast<std::size_t>(std::min(p.r1 * kB, kB - 1.0F));
+            const auto b2 = static_cast<std::size_t>(std::min(p.r2 * kB, kB - 1.0F));
+            s_r1[b1] += res;
+            n_r1[b1] += 1;
+            s_r2[b2] += res;
+            n_r2[b2] += 1;
+            const auto bm = static_cast<std::size_t>(std::min(p.m1 / 32.0F, 7.0F));
+            s_m[bm] += res;
+            n_m[bm] += 1;
+            const auto bd = static_cast<std::size_t>(
+                std::clamp(static_cast<int>((p.r2 - p.r1 + 0.3F) / 0.1F), 0, 5));
+            s_dr[bd] += res;
+            n_dr[bd] += 1;
+          }
+        }
+        const auto row = [](const char* name, const std::vector<double>& sums,
+                            const std::vector<double>& counts) {
+          std::printf("%s", name);
+          for (std::size_t i = 0; i < sums.size(); ++i)
+            std::printf(" %+.2f%%(%.0f)", counts[i] > 0 ? 100.0 * sums[i] / counts[i] : 0.0,
+                        counts[i]);
+          std::printf("\n");
+        };
+        std::printf("vig sample log residual vs truth (true g, true V), mean %% (count):\n");
+        row("  by r1/0.2:", s_r1, n_r1);
+        row("  by r2/0.2:", s_r2, n_r2);
+        row("  by m1/32:", s_m, n_m);
+        row("  by r2-r1 (-0.3..0.3 /0.1):", s_dr, n_dr);
       }
       // NOLINTNEXTLINE(concurrency-mt-unsafe): single-threaded tool
       if (std::getenv("PROBE_VIG_PER_SET") != nullptr) {
