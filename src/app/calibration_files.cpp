@@ -43,11 +43,12 @@ pipeline::InlineCalibrationConfig inlineCalibrationConfig(const AppConfig& cfg, 
   c.validation.required_consecutive = static_cast<std::size_t>(a.validation_pairs);
   c.validation.allowed_misses = static_cast<std::size_t>(a.validation_misses);
   c.vignette_sets = static_cast<std::size_t>(a.vignette_pairs);
-  double max_ratio = a.vignette_max_ratio;
-  if (max_ratio < 0.0) {  // auto
-    max_ratio = cfg.exposure_control.lumaslam ? 1.42 : 0.0;
+  if (a.vignette_max_ratio < 0.0) {  // auto
+    c.vignette_max_log_ratio =
+        cfg.exposure_control.lumaslam ? photometric::kSweepVignetteMaxLogRatio : 0.0;
+  } else {
+    c.vignette_max_log_ratio = a.vignette_max_ratio > 0.0 ? std::log(a.vignette_max_ratio) : 0.0;
   }
-  c.vignette_max_log_ratio = max_ratio > 0.0 ? std::log(max_ratio) : 0.0;
   c.vignette.weight_by_noise = a.vignette_weight_by_noise;
   c.vignette_refine_similarity = a.vignette_refine_similarity;
   c.response_store_by_coverage = a.response_store_by_coverage;

@@ -188,16 +188,21 @@ bool supportClipped(ImageView<const std::uint8_t> img, float x, float y, int lo,
   return false;
 }
 
+// The positions of offset (dx, dy) from frame 1's keypoint in both frames.
+struct SamplePoints {
+  float x1, y1, x2, y2;
+};
+SamplePoints samplePoints(const KeypointMatch& m, const Frame2Warp& w, int dx, int dy) {
+  const auto fx = static_cast<float>(dx);
+  const auto fy = static_cast<float>(dy);
+  return {m.x1 + fx, m.y1 + fy, w.u(fx, fy), w.v(fx, fy)};
+}
+
 // The sample at offset (dx, dy) from both keypoints (bilinear values, radii).
 PixelPair sampleAt(ImageView<const std::uint8_t> img1, ImageView<const std::uint8_t> img2,
                    const KeypointMatch& m, const Frame2Warp& w, int dx, int dy,
                    const RadiusMap& radius) {
-  const auto fx = static_cast<float>(dx);
-  const auto fy = static_cast<float>(dy);
-  const float x1 = m.x1 + fx;
-  const float y1 = m.y1 + fy;
-  const float x2 = w.u(fx, fy);
-  const float y2 = w.v(fx, fy);
+  const auto [x1, y1, x2, y2] = samplePoints(m, w, dx, dy);
   return PixelPair{bilinear(img1, x1, y1), bilinear(img2, x2, y2),
                    static_cast<float>(radius(x1, y1)), static_cast<float>(radius(x2, y2))};
 }
@@ -220,12 +225,7 @@ std::size_t sampleFlat(ImageView<const std::uint8_t> img1, ImageView<const std::
   const auto limit = static_cast<float>(o.flat_max_gradient * o.flat_max_gradient);
   for (int dy = -window; dy <= window; ++dy) {
     for (int dx = -window; dx <= window; ++dx) {
-      const auto fx = static_cast<float>(dx);
-      const auto fy = static_cast<float>(dy);
-      const float x1 = m.x1 + fx;
-      const float y1 = m.y1 + fy;
-      const float x2 = w.u(fx, fy);
-      const float y2 = w.v(fx, fy);
+      const auto [x1, y1, x2, y2] = samplePoints(m, w, dx, dy);
       const float g = std::max(gradient2(img1, x1, y1), gradient2(img2, x2, y2));
       if (g > limit || supportClipped(img1, x1, y1, o.black_level, o.saturation_level) ||
           supportClipped(img2, x2, y2, o.black_level, o.saturation_level)) {

@@ -71,6 +71,11 @@ struct CalibrationFrame {
   }
 };
 
+// The vignette pairs' exposure bound under lumaslam's calibration sweep (|ln k| <= 0.35, a
+// factor 1.42): CalibratorConfig::vignette_max_log_ratio for photometric.vignette_max_ratio:
+// auto, and what the probe and the closed-loop test use.
+inline constexpr double kSweepVignetteMaxLogRatio = 0.35;
+
 struct CalibratorConfig {
   int width = 0;
   int height = 0;

@@ -71,7 +71,7 @@ E2eResult runSequence(std::uint64_t seed, int frames, const char* preset = "auto
     tweak(cc);
   }
   if (control != nullptr) {  // what `lumaslam run` uses under the control (vignette_max_ratio)
-    cc.vignette_max_log_ratio = 0.35;
+    cc.vignette_max_log_ratio = kSweepVignetteMaxLogRatio;
   }
   OnlineCalibrator cal;
   EXPECT_TRUE(cal.configure(cc, basis ? std::optional<InvEmorModel>(*basis) : std::nullopt));

@@ -120,7 +120,7 @@ int main(int argc, char** argv) {
   const auto fwd = ph::readEmor(std::string(LUMASLAM_SHARED_DATA_DIR) + "/emor/emor.txt");
   ph::CalibratorConfig cc;
   if (control) {  // what `lumaslam run` uses under the exposure control (vignette_max_ratio auto)
-    cc.vignette_max_log_ratio = 0.35;
+    cc.vignette_max_log_ratio = ph::kSweepVignetteMaxLogRatio;
   }
   cc.width = w;
   cc.height = h;
